@@ -1,0 +1,1 @@
+"""Shared geometry: mesh queries (signed distance, inside tests), nearest neighbours."""

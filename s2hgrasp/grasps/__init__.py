@@ -1,0 +1,1 @@
+"""Ground-truth grasp synthesis by optimization, filtering and annotation import."""

@@ -1,0 +1,1 @@
+"""Hand models behind one interface: the official MANO (user-supplied) and the shipped open hand."""

@@ -1,0 +1,1 @@
+"""Grasp-quality metrics: penetration, simulation displacement, contact, diversity."""

@@ -1,0 +1,1 @@
+"""Networks: scene encoder (PointNet++ + transformer), Global Perception, DiffuGrasp, baselines."""

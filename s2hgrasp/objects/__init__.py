@@ -1,0 +1,1 @@
+"""Object library: procedural parametric families and mesh-folder loading."""

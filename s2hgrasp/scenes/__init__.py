@@ -1,0 +1,1 @@
+"""Scene construction: objects settled on a table, camera rings, depth ray casting."""

@@ -1,0 +1,1 @@
+"""Headless pictures (PNG) and self-contained HTML viewers."""

@@ -1,0 +1,60 @@
+"""The config loader: defaults, YAML, overrides, inheritance and strict errors."""
+
+import dataclasses
+from pathlib import Path
+
+import pytest
+
+from s2hgrasp.config import ConfigError, load_config, save_config
+
+
+@dataclasses.dataclass
+class Inner:
+    depth: int = 2
+    rate: float = 0.1
+    names: tuple[str, ...] = ("a",)
+
+
+@dataclasses.dataclass
+class Outer:
+    name: str = "x"
+    out: Path | None = None
+    inner: Inner = dataclasses.field(default_factory=Inner)
+
+
+def test_defaults_yaml_and_overrides(tmp_path):
+    base = tmp_path / "base.yaml"
+    base.write_text("name: base\ninner:\n  depth: 5\n")
+    child = tmp_path / "child.yaml"
+    child.write_text("_base_: base.yaml\ninner:\n  rate: 3\n")
+    cfg = load_config(Outer, child, ["inner.names=[p, q]", "out=/tmp/z"])
+    assert cfg.name == "base"
+    assert cfg.inner.depth == 5
+    assert cfg.inner.rate == 3.0 and isinstance(cfg.inner.rate, float)
+    assert cfg.inner.names == ("p", "q")
+    assert cfg.out == Path("/tmp/z")
+
+
+@pytest.mark.parametrize(
+    "override, message",
+    [
+        ("inner.dpth=3", "unknown config key inner.dpth"),
+        ("inner.depth=2.5", "inner.depth: expected an integer"),
+        ("name", "not of the form key=value"),
+        ("inner.rate=fast", "inner.rate: expected a number"),
+    ],
+)
+def test_bad_overrides_raise(override, message):
+    with pytest.raises(ConfigError, match=message):
+        load_config(Outer, None, [override])
+
+
+def test_round_trip(tmp_path):
+    cfg = load_config(Outer, None, ["inner.depth=7"])
+    save_config(cfg, tmp_path / "c.yaml")
+    assert load_config(Outer, tmp_path / "c.yaml") == cfg
+
+
+def test_missing_file():
+    with pytest.raises(ConfigError, match="does not exist"):
+        load_config(Outer, "/nonexistent.yaml")
