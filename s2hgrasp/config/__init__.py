@@ -1,5 +1,11 @@
 """Typed configuration: dataclasses hold every option and default; YAML and CLI give overrides."""
 
-from s2hgrasp.config.core import ConfigError, apply_overrides, config_to_dict, load_config, save_config
+from s2hgrasp.config.core import (
+    ConfigError,
+    apply_overrides,
+    config_to_dict,
+    load_config,
+    save_config,
+)
 
 __all__ = ["ConfigError", "apply_overrides", "config_to_dict", "load_config", "save_config"]
