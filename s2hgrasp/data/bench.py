@@ -1,0 +1,99 @@
+"""Load-speed benchmark of the torch Dataset (issue: ≥ 2,000 samples/s on 2 cores, 10k samples).
+
+``synthetic_dataset`` writes random arrays in the real on-disk format (so it measures the
+format and the loader, not the builder); ``bench_loader`` times full passes in random order
+through a DataLoader with ``collate_samples``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from pathlib import Path
+
+import numpy as np
+from torch.utils.data import DataLoader
+
+from s2hgrasp.data.dataset import S2HGDataset, collate_samples
+from s2hgrasp.data.storage import ObjectEntry, write_arrays
+
+__all__ = ["LoadSpeed", "bench_loader", "synthetic_dataset"]
+
+
+def synthetic_dataset(
+    *,
+    root: str | Path,
+    n_samples: int = 10_000,
+    n_points: int = 2000,
+    n_full: int = 2048,
+    n_objects: int = 100,
+    seed: int = 0,
+) -> Path:
+    """Random samples in the dataset format at ``root`` (object poses are proper rigid motions)."""
+    rng = np.random.default_rng(seed)
+    eye = np.broadcast_to(np.eye(4, dtype=np.float32), (n_samples, 4, 4)).copy()
+    eye[:, :3, 3] = rng.normal(size=(n_samples, 3))
+    fields = {
+        "points": rng.normal(size=(n_samples, n_points, 3)).astype(np.float32),
+        "point_labels": rng.integers(0, 2, size=(n_samples, n_points)).astype(np.uint8),
+        "hand": rng.normal(size=(n_samples, 61)).astype(np.float32),
+        "table_plane": rng.normal(size=(n_samples, 4)).astype(np.float32),
+        "object_pose": eye,
+        "extrinsic": eye.copy(),
+        "K": np.broadcast_to(np.eye(3, dtype=np.float32), (n_samples, 3, 3)).copy(),
+        "category": rng.integers(0, 24, size=n_samples),
+        "object_index": rng.integers(0, n_objects, size=n_samples),
+        "pose_id": rng.integers(0, 10, size=n_samples),
+        "view_id": rng.integers(0, 36, size=n_samples),
+        "grasp_index": np.zeros(n_samples, dtype=np.int32),
+    }
+    objects = [
+        ObjectEntry(object_id=f"obj_{i:04d}", category="x", category_id=0) for i in range(n_objects)
+    ]
+    full = rng.normal(size=(n_objects, n_full, 3)).astype(np.float32)
+    write_arrays(root=root, fields=fields, object_points_full=full, objects=objects)
+    return Path(root)
+
+
+@dataclasses.dataclass(frozen=True)
+class LoadSpeed:
+    """One timed configuration: samples per second over ``epochs`` shuffled passes."""
+
+    workers: int
+    batch_size: int
+    samples: int
+    seconds: float
+
+    @property
+    def samples_per_second(self) -> float:
+        return self.samples / self.seconds
+
+
+def bench_loader(
+    *, root: str | Path, batch_size: int = 60, workers: int = 0, epochs: int = 1, seed: int = 0
+) -> LoadSpeed:
+    """Time ``epochs`` shuffled passes through the whole dataset at ``root``."""
+    import torch
+
+    ds = S2HGDataset(root=root)
+    g = torch.Generator().manual_seed(seed)
+    loader = DataLoader(
+        ds,
+        batch_size=batch_size,
+        shuffle=True,
+        num_workers=workers,
+        collate_fn=collate_samples,
+        generator=g,
+        persistent_workers=workers > 0,
+    )
+    # One warm-up batch (page cache, worker start-up) is not counted.
+    it = iter(loader)
+    next(it)
+    start = time.perf_counter()
+    n = 0
+    for _ in range(epochs):
+        for batch in loader:
+            n += len(batch)
+    return LoadSpeed(
+        workers=workers, batch_size=batch_size, samples=n, seconds=time.perf_counter() - start
+    )

@@ -1,0 +1,141 @@
+"""Camera rings around a settled object and the pinhole depth-camera model (S2HGD, paper §4).
+
+The paper places 36 cameras in three concentric rings of 12, at heights 0.25 m, 0.45 m and
+0.65 m above the table top, 30° apart, all looking at the object. It does not give the ring
+radius; we use a horizontal radius of 0.40 m from the object's vertical axis (documented default
+of ``CameraConfig.radius``), which keeps every camera 0.47–0.76 m from the object: inside the
+working range of a structured-light / active-stereo sensor and close enough that a 10 cm object
+covers several thousand pixels at 640×480.
+
+Intrinsics default to a common VGA depth sensor: 640×480 with a 60° horizontal field of view
+(fx = fy ≈ 554.3 px, principal point at the image centre), the figures of e.g. an Orbbec Astra.
+
+Frames (DESIGN.md): world z up with the table top at z = 0; cameras are OpenCV (x right, y down,
+z forward). ``extrinsic`` maps world to camera: ``x_cam = E[:3, :3] @ x_world + E[:3, 3]``.
+Pixel (u, v) has its centre at integer coordinates (OpenCV convention).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+__all__ = ["CameraIntrinsics", "CameraRig", "camera_rings", "look_at"]
+
+
+@dataclasses.dataclass(frozen=True)
+class CameraIntrinsics:
+    """A pinhole camera: image size in pixels and the 3×3 matrix K."""
+
+    width: int
+    height: int
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+
+    @classmethod
+    def from_fov(cls, *, width: int, height: int, hfov_deg: float) -> CameraIntrinsics:
+        """Square pixels, principal point at the image centre, horizontal FoV ``hfov_deg``."""
+        if width <= 0 or height <= 0:
+            raise ValueError(f"image size must be positive, got {width}x{height}")
+        if not 0.0 < hfov_deg < 180.0:
+            raise ValueError(f"hfov_deg must lie in (0, 180), got {hfov_deg}")
+        f = 0.5 * width / math.tan(0.5 * math.radians(hfov_deg))
+        return cls(
+            width=width, height=height, fx=f, fy=f, cx=(width - 1) / 2.0, cy=(height - 1) / 2.0
+        )
+
+    @property
+    def K(self) -> np.ndarray:  # noqa: N802 - the standard symbol
+        """(3, 3) float64 intrinsic matrix."""
+        return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
+
+
+@dataclasses.dataclass(frozen=True)
+class CameraRig:
+    """The cameras of one scene.
+
+    extrinsics: (C, 4, 4) float64, world → camera (OpenCV axes).
+    positions: (C, 3) float64, camera centres in the world frame, metres.
+    ring: (C,) int, which ring (0 = lowest) each camera belongs to.
+    heights: (C,) float64, camera height above the table top, metres.
+    """
+
+    extrinsics: np.ndarray
+    positions: np.ndarray
+    ring: np.ndarray
+    heights: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.extrinsics)
+
+
+def look_at(*, eye: np.ndarray, target: np.ndarray, up: np.ndarray | None = None) -> np.ndarray:
+    """World → camera (4, 4) for an OpenCV camera at ``eye`` looking at ``target``.
+
+    eye, target: (3,) world-frame metres. ``up`` (default world +z) maps to image "up" (−y).
+    """
+    eye = np.asarray(eye, dtype=np.float64)
+    target = np.asarray(target, dtype=np.float64)
+    up = np.array([0.0, 0.0, 1.0]) if up is None else np.asarray(up, dtype=np.float64)
+    forward = target - eye
+    norm = np.linalg.norm(forward)
+    if norm < 1e-9:
+        raise ValueError("look_at: eye and target coincide")
+    z = forward / norm
+    x = np.cross(z, up)
+    if np.linalg.norm(x) < 1e-9:
+        raise ValueError("look_at: viewing direction is parallel to the up vector")
+    x /= np.linalg.norm(x)
+    y = np.cross(z, x)  # points down in the image for up = +z
+    rot = np.stack([x, y, z])  # rows: camera axes in world coordinates
+    out = np.eye(4)
+    out[:3, :3] = rot
+    out[:3, 3] = -rot @ eye
+    return out
+
+
+def camera_rings(
+    *,
+    target: np.ndarray,
+    heights: tuple[float, ...] = (0.25, 0.45, 0.65),
+    per_ring: int = 12,
+    radius: float = 0.40,
+    azimuth_offset: float = 0.0,
+) -> CameraRig:
+    """Rings of cameras around the vertical axis through ``target``, all looking at it.
+
+    target: (3,) world-frame point the cameras look at (the object's bounding-box centre).
+    heights: camera heights above the table top (z = 0), metres; one ring per height.
+    per_ring: cameras per ring, spaced 2π / per_ring apart in azimuth (12 → 30°).
+    radius: horizontal distance from the vertical axis through ``target``, metres.
+    azimuth_offset: azimuth of the first camera of every ring, radians (0 → along world +x).
+    Cameras are ordered ring by ring (lowest first), then by azimuth.
+    """
+    if per_ring <= 0 or not heights:
+        raise ValueError("camera_rings needs at least one ring with at least one camera")
+    if radius <= 0:
+        raise ValueError(f"camera ring radius must be positive, got {radius}")
+    target = np.asarray(target, dtype=np.float64)
+    extrinsics, positions, rings, hs = [], [], [], []
+    for r, h in enumerate(heights):
+        if h <= 0:
+            raise ValueError(f"camera height must be above the table, got {h}")
+        for j in range(per_ring):
+            phi = azimuth_offset + 2.0 * math.pi * j / per_ring
+            eye = np.array(
+                [target[0] + radius * math.cos(phi), target[1] + radius * math.sin(phi), h]
+            )
+            extrinsics.append(look_at(eye=eye, target=target))
+            positions.append(eye)
+            rings.append(r)
+            hs.append(h)
+    return CameraRig(
+        extrinsics=np.stack(extrinsics),
+        positions=np.stack(positions),
+        ring=np.asarray(rings),
+        heights=np.asarray(hs, dtype=np.float64),
+    )

@@ -1,0 +1,49 @@
+"""Dataset load speed: samples/s through the torch DataLoader.
+
+    python scripts/bench_dataset.py [--root data/built/small] [--samples 10000] [--workers 0 2]
+
+Without --root, a synthetic dataset of --samples rows in the real on-disk format is written to a
+temporary folder first.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+
+from s2hgrasp.data.bench import bench_loader, synthetic_dataset
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawTextHelpFormatter
+    )
+    parser.add_argument("--root", help="a built dataset (default: a synthetic one)")
+    parser.add_argument("--samples", type=int, default=10_000, help="rows of the synthetic dataset")
+    parser.add_argument("--batch-size", type=int, default=60)
+    parser.add_argument("--workers", type=int, nargs="+", default=[0, 2])
+    parser.add_argument("--epochs", type=int, default=1)
+    args = parser.parse_args(argv)
+    with tempfile.TemporaryDirectory() as tmp:
+        root = args.root
+        try:
+            if root is None:
+                root = synthetic_dataset(root=tmp, n_samples=args.samples)
+            print(f"{'workers':>7} {'batch':>5} {'samples':>8} {'seconds':>8} {'samples/s':>10}")
+            for w in args.workers:
+                r = bench_loader(
+                    root=root, batch_size=args.batch_size, workers=w, epochs=args.epochs
+                )
+                print(
+                    f"{r.workers:>7} {r.batch_size:>5} {r.samples:>8} {r.seconds:>8.2f} "
+                    f"{r.samples_per_second:>10.0f}"
+                )
+        except (ValueError, OSError) as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,57 @@
+"""Camera rings: heights, counts, spacing, look-at geometry and the pinhole model."""
+
+import math
+
+import numpy as np
+import pytest
+
+from s2hgrasp.scenes.cameras import CameraIntrinsics, camera_rings, look_at
+
+
+def test_rings_default_heights_counts_and_spacing():
+    target = np.array([0.01, -0.02, 0.05])
+    rig = camera_rings(target=target)
+    assert len(rig) == 36
+    for ring, h in enumerate((0.25, 0.45, 0.65)):
+        sel = rig.ring == ring
+        assert sel.sum() == 12
+        np.testing.assert_allclose(rig.positions[sel, 2], h)
+        rel = rig.positions[sel, :2] - target[:2]
+        np.testing.assert_allclose(np.linalg.norm(rel, axis=1), 0.40)
+        az = np.unwrap(np.arctan2(rel[:, 1], rel[:, 0]))
+        np.testing.assert_allclose(np.diff(az), math.radians(30.0), atol=1e-12)
+
+
+def test_cameras_look_at_the_target_with_opencv_axes():
+    target = np.array([0.0, 0.0, 0.04])
+    rig = camera_rings(target=target)
+    for E, eye in zip(rig.extrinsics, rig.positions, strict=True):
+        R = E[:3, :3]
+        np.testing.assert_allclose(R @ R.T, np.eye(3), atol=1e-12)
+        assert np.linalg.det(R) == pytest.approx(1.0)
+        np.testing.assert_allclose(R @ eye + E[:3, 3], 0.0, atol=1e-12)  # centre maps to 0
+        t_cam = R @ target + E[:3, 3]
+        np.testing.assert_allclose(t_cam[:2], 0.0, atol=1e-12)  # target on the optical axis
+        assert t_cam[2] == pytest.approx(np.linalg.norm(target - eye))
+        up_cam = R @ np.array([0.0, 0.0, 1.0])
+        assert up_cam[1] < 0  # world up is image up (-y)
+        assert abs(up_cam[0]) < 1e-12  # no roll
+
+
+def test_look_at_rejects_degenerate_views():
+    with pytest.raises(ValueError, match="parallel"):
+        look_at(eye=np.array([0.0, 0.0, 1.0]), target=np.zeros(3))
+    with pytest.raises(ValueError, match="coincide"):
+        look_at(eye=np.zeros(3), target=np.zeros(3))
+
+
+def test_intrinsics_from_fov_projects_the_fov_edges():
+    intr = CameraIntrinsics.from_fov(width=640, height=480, hfov_deg=60.0)
+    assert intr.fx == pytest.approx(320.0 / math.tan(math.radians(30.0)))
+    # A point at the half-FoV angle lands half a pixel outside the outermost pixel centres.
+    u = intr.fx * math.tan(math.radians(30.0)) + intr.cx
+    assert u == pytest.approx(639.5)
+    K = intr.K
+    assert K.shape == (3, 3) and K[0, 2] == pytest.approx(319.5) and K[1, 2] == pytest.approx(239.5)
+    with pytest.raises(ValueError, match="hfov"):
+        CameraIntrinsics.from_fov(width=640, height=480, hfov_deg=180.0)
