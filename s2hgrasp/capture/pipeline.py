@@ -1,0 +1,308 @@
+"""One real capture in, grasps out: the library side of ``scripts/sample.py`` (issue 8, item 1).
+
+``sample_capture`` reads the input (``s2hgrasp.capture.io``), prepares the model's cloud
+(``s2hgrasp.capture.preprocess``), samples grasps (``s2hgrasp.inference.generate_grasps``) and
+writes into ``out_dir``:
+
+- ``grasp_000.obj`` … one closed hand mesh per grasp, camera frame, metres;
+- ``grasps.json``: every grasp's 61-vector and its named fields (betas, hand_pose,
+  global_orient, transl), the wrist and fingertip positions, its clearance above the table
+  plane and its distance to the object points, plus the table plane, the input, the
+  preprocessing counts and the sampling settings; all camera frame (OpenCV), metres / radians;
+- ``cloud.npz``: the model's input cloud (``points``, ``labels``, ``table_plane``);
+- ``scene.png``: the cloud with the hands, rendered from the sensor's side;
+- ``viewer.html``: the same scene in a self-contained interactive viewer.
+
+Nothing partial is ever left: all files are written into a hidden folder beside ``out_dir``,
+which is renamed onto ``out_dir`` only when everything succeeded (a failure removes it). Bad
+input raises ``InputError`` before anything is written; an ``out_dir`` that exists and is not
+empty is refused unless ``overwrite``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import shutil
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from torch import nn
+
+from s2hgrasp.capture.errors import InputError
+from s2hgrasp.capture.io import Capture, Units, read_capture
+from s2hgrasp.capture.preprocess import PreparedScene, PreprocessConfig, prepare_scene
+from s2hgrasp.config import config_to_dict
+from s2hgrasp.hand.params import BETAS, GLOBAL_ORIENT, HAND_POSE, TRANSL
+from s2hgrasp.inference import GraspResult, generate_grasps
+
+__all__ = [
+    "OBJECT_RGB",
+    "SampleConfig",
+    "SampleOutputs",
+    "describe_grasps",
+    "load_sampling_model",
+    "sample_capture",
+    "write_outputs",
+]
+
+OBJECT_RGB = (0.85, 0.25, 0.2)
+TABLE_RGB = (0.55, 0.55, 0.6)
+HAND_RGB = (0.93, 0.75, 0.62)
+
+
+@dataclasses.dataclass
+class SampleConfig:
+    """What ``scripts/sample.py`` can set (``key=value`` overrides reach every field).
+
+    num: grasps K; steps / eta: DDIM settings (None: the checkpoint's defaults); seed: the
+    sampling seed (the preprocessing has its own, ``preprocess.seed``).
+    """
+
+    num: int = 8
+    steps: int | None = None
+    eta: float | None = None
+    seed: int = 0
+    device: str = "auto"  # "auto": CUDA when available, else the CPU
+    render_png: bool = True
+    preprocess: PreprocessConfig = dataclasses.field(default_factory=PreprocessConfig)
+
+
+@dataclasses.dataclass(frozen=True)
+class SampleOutputs:
+    """What ``sample_capture`` produced: the folder, its files and the results."""
+
+    out_dir: Path
+    meshes: tuple[Path, ...]
+    grasps_json: Path
+    cloud: Path
+    png: Path | None
+    html: Path
+    scene: PreparedScene
+    grasps: GraspResult
+
+
+def load_sampling_model(checkpoint: str | Path, *, device: str = "auto") -> nn.Module:
+    """The network of a checkpoint, rebuilt by the one loader (``load_checkpoint``)."""
+    import torch
+
+    from s2hgrasp.engine.checkpoint import load_checkpoint
+
+    if device == "auto":
+        device = "cuda" if torch.cuda.is_available() else "cpu"
+
+    path = Path(checkpoint)
+    if not path.is_file():
+        raise InputError(f"checkpoint {path} does not exist")
+    return load_checkpoint(path, device=device).model
+
+
+def _check_out_dir(out_dir: Path, *, overwrite: bool) -> None:
+    if out_dir.exists() and not out_dir.is_dir():
+        raise InputError(f"--out {out_dir} exists and is not a folder")
+    if out_dir.is_dir() and any(out_dir.iterdir()) and not overwrite:
+        raise InputError(f"--out {out_dir} exists and is not empty; pass --overwrite")
+
+
+def describe_grasps(*, grasps: GraspResult, scene: PreparedScene) -> list[dict[str, Any]]:
+    """Per grasp: the 61-vector, its named fields and a few derived facts (camera frame).
+
+    ``min_height_above_table``: lowest hand vertex above the table plane (negative: below it);
+    ``min_distance_to_object``: nearest hand vertex to any object point.
+    """
+    from scipy.spatial import cKDTree
+
+    tree = cKDTree(scene.object_cloud.astype(np.float64))
+    out = []
+    for k, H in enumerate(grasps.hand):
+        verts = grasps.vertices[k].astype(np.float64)
+        out.append(
+            {
+                "index": k,
+                "mesh": f"grasp_{k:03d}.obj",
+                "hand": H.tolist(),
+                "betas": H[BETAS].tolist(),
+                "hand_pose": H[HAND_POSE].tolist(),
+                "global_orient": H[GLOBAL_ORIENT].tolist(),
+                "transl": H[TRANSL].tolist(),
+                "wrist": grasps.joints[k, 0].tolist(),
+                "fingertips": grasps.joints[k, 16:21].tolist(),
+                "min_height_above_table": float(scene.heights(verts).min()),
+                "min_distance_to_object": float(tree.query(verts)[0].min()),
+            }
+        )
+    return out
+
+
+def _write_obj(path: Path, vertices: np.ndarray, faces: np.ndarray) -> None:
+    lines = [f"v {x:.6f} {y:.6f} {z:.6f}" for x, y, z in vertices]
+    lines += [f"f {a} {b} {c}" for a, b, c in np.asarray(faces) + 1]
+    path.write_text("# s2hgrasp hand, camera frame (OpenCV), metres\n" + "\n".join(lines) + "\n")
+
+
+def _render_png(path: Path, *, scene: PreparedScene, grasps: GraspResult) -> None:
+    """The hands over the object and the table around it, seen from the sensor's side."""
+    from s2hgrasp.capture.io import quiet_native_output
+
+    with quiet_native_output():  # pybullet prints its build time when first imported
+        import pybullet  # noqa: F401
+
+    from s2hgrasp.viz.render import RenderMesh, RenderPoints, View, render_meshes, save_png
+
+    obj = scene.points[scene.labels == 1]
+    table = scene.points[scene.labels == 0]
+    centre = obj.mean(axis=0).astype(np.float64)
+    # Frame the object and the hands; show the table only around them.
+    near = np.concatenate([obj.astype(np.float64), grasps.vertices.reshape(-1, 3)])
+    reach = max(float(np.linalg.norm(near - centre, axis=1).max()), 0.08)
+    table = table[np.linalg.norm(table - centre, axis=1) <= 1.2 * reach]
+    # The camera sits at the origin; look from its side, a little above its line of sight.
+    toward_camera = -centre / max(float(np.linalg.norm(centre)), 1e-9)
+    direction = toward_camera + 0.25 * scene.table_plane[:3]
+    image = render_meshes(
+        meshes=[RenderMesh(v, grasps.faces, (*HAND_RGB, 1.0)) for v in grasps.vertices],
+        point_clouds=[
+            RenderPoints(obj, (*OBJECT_RGB, 1.0), 0.0015),
+            RenderPoints(table, (*TABLE_RGB, 1.0), 0.0015),
+        ],
+        view=View(direction=tuple(direction), up=tuple(scene.table_plane[:3])),
+        width=800,
+        height=600,
+    )
+    save_png(image=image, path=path)
+
+
+def write_outputs(
+    folder: Path,
+    *,
+    scene: PreparedScene,
+    grasps: GraspResult,
+    header: dict[str, Any],
+    render_png: bool = True,
+) -> dict[str, Any]:
+    """Write every output file into ``folder`` (an empty, private folder); returns the JSON."""
+    from s2hgrasp.viz.html_viewer import ViewerMesh, ViewerPoints, write_viewer
+
+    for k, verts in enumerate(grasps.vertices):
+        _write_obj(folder / f"grasp_{k:03d}.obj", verts, grasps.faces)
+    np.savez_compressed(
+        folder / "cloud.npz",
+        points=scene.points,
+        labels=scene.labels,
+        table_plane=scene.table_plane.astype(np.float32),
+    )
+    record = {
+        **header,
+        "frame": "camera (OpenCV: x right, y down, z forward), metres, radians",
+        "hand_vector": "61 = betas (10) | hand_pose (45, axis-angle, MANO joint order) | "
+        "global_orient (3, about the wrist) | transl (3); vertices = LBS(betas, pose) + transl",
+        "table_plane": scene.table_plane.tolist(),
+        "table_plane_note": "n·x + d = 0 from RANSAC on the input, n toward the camera (up)",
+        "table_plane_predicted": grasps.table_plane.tolist(),
+        "object_centroid": scene.object_cloud.mean(axis=0).astype(float).tolist(),
+        "preprocess_counts": dataclasses.asdict(scene.stats),
+        "sampling": {"num": len(grasps.hand), "steps": grasps.steps, "eta": grasps.eta,
+                     "seed": grasps.seed},
+        "grasps": describe_grasps(grasps=grasps, scene=scene),
+    }  # fmt: skip
+    (folder / "grasps.json").write_text(json.dumps(record, indent=2) + "\n")
+    if render_png:
+        _render_png(folder / "scene.png", scene=scene, grasps=grasps)
+    write_viewer(
+        folder / "viewer.html",
+        title=f"s2hgrasp: {header.get('input', {}).get('path', 'scene')}",
+        points=[
+            ViewerPoints("object points", scene.points[scene.labels == 1], OBJECT_RGB),
+            ViewerPoints("table points", scene.points[scene.labels == 0], TABLE_RGB),
+        ],
+        meshes=[
+            ViewerMesh(f"grasp {k}", v, grasps.faces, HAND_RGB)
+            for k, v in enumerate(grasps.vertices)
+        ],
+    )
+    return record
+
+
+def _publish(tmp: Path, out_dir: Path) -> None:
+    """Move the finished ``tmp`` folder onto ``out_dir`` (replacing an old one)."""
+    if out_dir.is_dir():
+        old = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.old-", dir=out_dir.parent))
+        os.replace(out_dir, old / "previous")
+        try:
+            os.replace(tmp, out_dir)
+        except BaseException:
+            os.replace(old / "previous", out_dir)
+            raise
+        finally:
+            shutil.rmtree(old, ignore_errors=True)
+    else:
+        os.replace(tmp, out_dir)
+
+
+def sample_capture(
+    *,
+    input_path: str | Path,
+    out_dir: str | Path,
+    model: nn.Module | None = None,
+    checkpoint: str | Path | None = None,
+    units: Units | None = None,
+    intrinsics: str | Path | None = None,
+    config: SampleConfig | None = None,
+    overwrite: bool = False,
+) -> SampleOutputs:
+    """Read, prepare, sample and write (see the module docstring); ``model`` or ``checkpoint``.
+
+    Raises ``InputError`` for bad input, with nothing written.
+    """
+    config = SampleConfig() if config is None else config
+    out_dir = Path(out_dir)
+    if config.num < 1:
+        raise InputError(f"--num must be at least 1, got {config.num}")
+    _check_out_dir(out_dir, overwrite=overwrite)
+    capture: Capture = read_capture(input_path, units=units, intrinsics=intrinsics)
+    scene = prepare_scene(capture.points, units=capture.units, config=config.preprocess)
+    if model is None:
+        if checkpoint is None:
+            raise InputError("no model: pass --checkpoint CKPT (no checkpoint is shipped yet)")
+        model = load_sampling_model(checkpoint, device=config.device)
+    grasps = generate_grasps(
+        scene.points, model, num=config.num, steps=config.steps, eta=config.eta, seed=config.seed
+    )
+    header = {
+        "input": {
+            "path": str(capture.source),
+            "kind": capture.kind,
+            "units": capture.units,
+            "intrinsics": None
+            if capture.intrinsics is None
+            else dataclasses.asdict(capture.intrinsics),
+        },
+        "checkpoint": None if checkpoint is None else str(checkpoint),
+        "hand_model": getattr(getattr(model, "cfg", None), "hand_model", None),
+        "config": config_to_dict(config),
+    }
+    out_dir.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.tmp-", dir=out_dir.parent))
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o777 & ~umask)  # mkdtemp makes it private; the result is an ordinary folder
+    try:
+        write_outputs(tmp, scene=scene, grasps=grasps, header=header, render_png=config.render_png)
+        _publish(tmp, out_dir)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    names = [f"grasp_{k:03d}.obj" for k in range(len(grasps.hand))]
+    return SampleOutputs(
+        out_dir=out_dir,
+        meshes=tuple(out_dir / n for n in names),
+        grasps_json=out_dir / "grasps.json",
+        cloud=out_dir / "cloud.npz",
+        png=out_dir / "scene.png" if config.render_png else None,
+        html=out_dir / "viewer.html",
+        scene=scene,
+        grasps=grasps,
+    )

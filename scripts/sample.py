@@ -1,0 +1,64 @@
+"""Sample grasps for one real capture: a point cloud or a depth image (issue 8, item 1).
+
+    python scripts/sample.py --input FILE [--checkpoint CKPT] [--num K] --out DIR
+        [--intrinsics fx,fy,cx,cy | --intrinsics camera.json] [--units mm]
+        [--steps S] [--eta E] [--seed N] [--config sample.yaml] [--overwrite] [key=value ...]
+
+FILE: a cloud (.ply, .pcd, .xyz, .npy, .npz) in camera-frame metres (OpenCV axes), or a depth
+image (16-bit .png in mm, .npy in m) with --intrinsics. ``key=value`` overrides reach every
+field of ``s2hgrasp.capture.pipeline.SampleConfig`` (e.g. ``preprocess.cluster_eps=0.015``).
+DIR receives grasp_NNN.obj, grasps.json, cloud.npz, scene.png and viewer.html, all at once at
+the end. Bad input exits with status 2 and one line on stderr, and writes nothing.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--input", required=True, help="point cloud or depth image file")
+    parser.add_argument("--out", required=True, help="output folder (created)")
+    parser.add_argument("--checkpoint", help="trained S2HGrasp checkpoint (.pt)")
+    parser.add_argument("--num", type=int, help="grasps to sample (default 8)")
+    parser.add_argument("--intrinsics", help="fx,fy,cx,cy in pixels, or a JSON file")
+    parser.add_argument("--units", choices=("m", "mm"), help="unit of the input (default m)")
+    parser.add_argument("--steps", type=int, help="DDIM steps (default: the checkpoint's)")
+    parser.add_argument("--eta", type=float, help="DDIM eta (default: the checkpoint's)")
+    parser.add_argument("--seed", type=int, help="sampling seed (default 0)")
+    parser.add_argument("--config", help="YAML file of SampleConfig fields")
+    parser.add_argument("--overwrite", action="store_true", help="replace a non-empty --out")
+    parser.add_argument("overrides", nargs="*", help="key=value overrides of SampleConfig")
+    args = parser.parse_args(argv)
+    try:
+        from s2hgrasp.capture.pipeline import SampleConfig, sample_capture
+        from s2hgrasp.config import load_config
+
+        cfg = load_config(SampleConfig, args.config, args.overrides)
+        for name in ("num", "steps", "eta", "seed"):
+            if getattr(args, name) is not None:
+                setattr(cfg, name, getattr(args, name))
+        done = sample_capture(
+            input_path=args.input,
+            out_dir=args.out,
+            checkpoint=args.checkpoint,
+            units=args.units,
+            intrinsics=args.intrinsics,
+            config=cfg,
+            overwrite=args.overwrite,
+        )
+    except (ValueError, OSError) as exc:  # InputError and ConfigError are ValueErrors
+        print(f"sample.py: error: {' '.join(str(exc).split())}", file=sys.stderr)
+        return 2
+    s = done.scene.stats
+    print(
+        f"object {s.object_points} points, table {s.table_points_near_object} points "
+        f"-> {len(done.scene.points)}; {len(done.grasps.hand)} grasps in {done.out_dir}"
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

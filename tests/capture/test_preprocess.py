@@ -1,0 +1,161 @@
+"""Capture preprocessing against scenes with known answers: the table plane, the object
+cluster, the cleaning steps, the resampling rule, and every refusal with its message."""
+
+import numpy as np
+import pytest
+from capture_scenes import BOX, DISTRACTOR_AT, make_scene, to_world
+
+from s2hgrasp.capture import InputError, PreprocessConfig, prepare_scene
+from s2hgrasp.capture.preprocess import resample
+
+
+@pytest.fixture(scope="module")
+def scene():
+    return make_scene()
+
+
+@pytest.fixture(scope="module")
+def prepared(scene):
+    return prepare_scene(scene.points)
+
+
+def test_table_plane_is_found_and_faces_the_camera(scene, prepared):
+    n, d = prepared.table_plane[:3], prepared.table_plane[3]
+    true = scene.plane
+    assert abs(np.linalg.norm(n) - 1) < 1e-9
+    assert np.degrees(np.arccos(min(1.0, n @ true[:3]))) < 0.5
+    assert abs(d - 0.45) < 0.002 and abs(d - true[3]) < 0.002  # camera 0.45 m above the table
+
+
+def test_object_is_the_largest_cluster_above_the_table(scene, prepared):
+    obj_world = to_world(scene, prepared.object_cloud)
+    # Every object point lies on the big box, none on the distractor.
+    assert np.all(np.abs(obj_world[:, :2]) <= BOX[:2] / 2 + 1e-3)
+    assert np.all(obj_world[:, 2] > 0.0)
+    far = np.linalg.norm(obj_world[:, :2] - DISTRACTOR_AT, axis=1)
+    assert far.min() > 0.1
+    # ... and all of its points above the table's 8 mm band (the analytic count).
+    heights = to_world(scene, scene.points)[:, 2]
+    on_box = np.all(np.abs(to_world(scene, scene.points)[:, :2]) <= BOX[:2] / 2 + 1e-6, axis=1)
+    expected = int((on_box & (heights > 0.008) & (heights < 0.4)).sum())
+    assert abs(len(obj_world) - expected) <= 2  # up to a point or two on the plane band edge
+    assert prepared.stats.clusters == 2
+
+
+def test_model_cloud_has_the_trained_counts_and_honest_labels(scene, prepared):
+    assert prepared.points.shape == (2000, 3) and prepared.points.dtype == np.float32
+    assert (prepared.labels == 1).sum() == 1000 and (prepared.labels == 0).sum() == 1000
+    world = to_world(scene, prepared.points)
+    assert np.all(np.abs(world[prepared.labels == 0, 2]) < 0.006)  # table points on the plane
+    assert np.all(world[prepared.labels == 1, 2] > 0.008)
+    # Shuffled: the labels are not in blocks.
+    assert 0.3 < np.mean(prepared.labels[:1000]) < 0.7
+    # Camera frame kept (no re-centring here): points are where the sensor saw them.
+    assert np.all(np.isin(prepared.points.view("V12"), scene.points.view("V12")))
+
+
+def test_table_points_are_cropped_around_the_object(scene):
+    cfg = PreprocessConfig(table_radius=0.15)
+    p = prepare_scene(scene.points, config=cfg)
+    world = to_world(scene, p.table_cloud)
+    foot = to_world(scene, p.object_cloud).mean(axis=0)[:2]
+    assert np.linalg.norm(world[:, :2] - foot, axis=1).max() <= 0.15 + 1e-6
+    assert len(p.table_cloud) < prepare_scene(scene.points).stats.table_points_near_object
+
+
+def test_nan_inf_and_far_points_are_dropped(scene, prepared):
+    rng = np.random.default_rng(1)
+    junk = np.concatenate(
+        [
+            np.full((50, 3), np.nan),
+            np.full((20, 3), np.inf),
+            rng.normal(size=(30, 3)) * 0.1 + [0, 0, 5.0],  # far background
+            rng.normal(size=(10, 3)) * 0.01 - [0, 0, 0.5],  # behind the camera
+        ]
+    ).astype(np.float32)
+    dirty = np.concatenate([scene.points, junk])
+    p = prepare_scene(dirty)
+    assert p.stats.input_points == len(dirty) and p.stats.finite_points == len(dirty) - 70
+    assert p.stats.in_range_points == len(scene.points)
+    np.testing.assert_array_equal(p.points, prepared.points)  # the same cloud as the clean one
+    np.testing.assert_array_equal(p.labels, prepared.labels)
+
+
+def test_resample_rule():
+    rng = np.random.default_rng(0)
+    pts = np.arange(30, dtype=np.float32).reshape(10, 3)
+    sub = resample(pts, count=4, rng=rng)
+    assert len(np.unique(sub[:, 0])) == 4  # a subset without repeats
+    more = resample(pts, count=25, rng=rng)
+    assert len(more) == 25 and set(more[:, 0]) == set(pts[:, 0])  # all, plus repeats
+    np.testing.assert_array_equal(more[:10], pts)
+
+
+def test_small_objects_are_padded_to_the_model_size():
+    scene = make_scene(object_scale=0.5, distractor=False, spacing=0.006)
+    p = prepare_scene(scene.points, config=PreprocessConfig(min_object_points=50))
+    assert p.stats.object_points < 1000
+    assert (p.labels == 1).sum() == 1000
+    assert len(np.unique(p.points[p.labels == 1], axis=0)) == p.stats.object_points
+
+
+def test_seed_is_deterministic_and_matters(scene):
+    a = prepare_scene(scene.points, config=PreprocessConfig(seed=3))
+    b = prepare_scene(scene.points, config=PreprocessConfig(seed=3))
+    c = prepare_scene(scene.points, config=PreprocessConfig(seed=4))
+    np.testing.assert_array_equal(a.points, b.points)
+    assert not np.array_equal(a.points, c.points)
+
+
+def test_error_no_table_plane():
+    blob = np.random.default_rng(0).normal(size=(3000, 3)) * 0.05 + [0, 0, 0.6]
+    with pytest.raises(InputError, match="no table plane found"):
+        prepare_scene(blob)
+
+
+def test_error_no_object_above_the_table():
+    scene = make_scene(object_scale=1.0, distractor=False)
+    table_only = scene.points[to_world(scene, scene.points)[:, 2] < 0.003]
+    with pytest.raises(InputError, match="no object above the table"):
+        prepare_scene(table_only)
+
+
+def test_error_too_few_object_points_says_how_many():
+    scene = make_scene(distractor=False)
+    world = to_world(scene, scene.points)
+    keep = world[:, 2] < 0.003
+    top = np.flatnonzero(world[:, 2] > BOX[2] - 1e-6)  # the box's top face
+    near = np.argsort(np.linalg.norm(world[top, :2], axis=1))[:40]
+    obj = top[near]  # 40 points in one patch around the top's centre
+    keep[obj] = True
+    with pytest.raises(
+        InputError, match=r"too few object points: .* has 40 points, need at least 100"
+    ):
+        prepare_scene(scene.points[keep])
+
+
+def test_error_millimetres_read_as_metres(scene):
+    with pytest.raises(InputError, match="looks like millimetres.*pass --units mm"):
+        prepare_scene(scene.points * 1000.0)
+    with pytest.raises(InputError, match="looks like metres.*drop --units mm"):
+        prepare_scene(scene.points * 1e-3, units="mm")  # a metres file read as mm
+    p = prepare_scene(scene.points, units="mm")  # a mm file, scaled to metres on reading
+    assert p.stats.object_points > 100
+
+
+def test_error_empty_after_cleaning():
+    with pytest.raises(InputError, match="no finite point"):
+        prepare_scene(np.full((5, 3), np.nan))
+    with pytest.raises(InputError, match="no point lies in front of the camera"):
+        prepare_scene(np.array([[0, 0, -1.0], [0, 0, 9.0]]))
+
+
+def test_error_wall_is_not_an_object(scene):
+    # A wide vertical sheet standing on the table (a wall, a box lid): not graspable.
+    E = scene.extrinsic
+    y, z = np.meshgrid(np.linspace(-0.3, 0.3, 150), np.linspace(0.01, 0.3, 80))
+    wall = np.stack([np.full(y.size, -0.2), y.ravel(), z.ravel()], axis=1)
+    cam = (wall @ E[:3, :3].T + E[:3, 3]).astype(np.float32)
+    p = prepare_scene(np.concatenate([scene.points, cam]))
+    obj_world = to_world(scene, p.object_cloud)
+    assert np.all(np.abs(obj_world[:, :2]) <= BOX[:2] / 2 + 1e-3)  # still the box

@@ -1,0 +1,258 @@
+"""``scripts/sample.py`` end to end (issue 8, items 1 and 4).
+
+The plumbing runs with a freshly initialised small network saved as a real checkpoint and read
+back by the one loader. Grasp quality (hands near the object, none below the table) needs the
+trained, shipped checkpoint: those assertions are written out below and skipped until
+``SHIPPED_CHECKPOINT`` exists; they are not faked with an untrained model.
+"""
+
+import importlib.util
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+import trimesh
+from PIL import Image
+
+from s2hgrasp.capture.pipeline import SampleConfig, sample_capture
+from s2hgrasp.engine.checkpoint import TrainState, save_checkpoint
+from s2hgrasp.engine.config import TrainConfig
+from s2hgrasp.models.diffugrasp import DiffuGraspConfig
+from s2hgrasp.models.s2hgrasp_net import GlobalPerceptionConfig, S2HGraspConfig, build_model
+from s2hgrasp.models.scene_encoder import SceneEncoderConfig
+
+REPO = Path(__file__).parents[1]
+EXAMPLE = REPO / "data" / "examples" / "duck_on_table.ply"
+DEPTH = REPO / "data" / "examples" / "duck_on_table_depth.png"
+INTRINSICS = REPO / "data" / "examples" / "duck_on_table_intrinsics.json"
+SHIPPED_CHECKPOINT = REPO / "checkpoints" / "s2hgrasp_open_hand.pt"  # issue 8: not shipped yet
+STEPS = ("--steps", "4")
+
+
+def _small_model_config() -> S2HGraspConfig:
+    return S2HGraspConfig(
+        encoder=SceneEncoderConfig(
+            sa1_samples=64, sa1_neighbors=16, sa1_radius=0.06, sa1_mlp=(32, 32, 64),
+            sa2_samples=32, sa2_neighbors=16, sa2_radius=0.12, sa2_mlp=(64, 64),
+            token_dim=64, transformer_neighbors=8, global_dim=128,
+        ),
+        denoiser=DiffuGraspConfig(dim=64, heads=4, layers=2, ff_dim=128, hand_vertices=32),
+        perception=GlobalPerceptionConfig(num_coarse=64, grid_size=2),
+    )  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def checkpoint(tmp_path_factory):
+    cfg = TrainConfig(model=_small_model_config())
+    torch.manual_seed(0)
+    path = tmp_path_factory.mktemp("ckpt") / "fresh.pt"
+    save_checkpoint(path, config=cfg, model=build_model(cfg.model), state=TrainState())
+    return path
+
+
+@pytest.fixture(scope="module")
+def model(checkpoint):
+    from s2hgrasp.capture.pipeline import load_sampling_model
+
+    return load_sampling_model(checkpoint)
+
+
+@pytest.fixture(scope="module")
+def script():
+    spec = importlib.util.spec_from_file_location("sample_script", REPO / "scripts" / "sample.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _leftovers(parent: Path) -> list[str]:
+    return sorted(p.name for p in parent.iterdir() if p.name.startswith("."))
+
+
+def test_full_run_on_the_example_cloud_writes_every_output(tmp_path, checkpoint):
+    out = tmp_path / "run"
+    r = subprocess.run(
+        [sys.executable, "scripts/sample.py", "--input", str(EXAMPLE), "--checkpoint",
+         str(checkpoint), "--num", "3", "--out", str(out), *STEPS],
+        cwd=REPO, capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    assert r.stderr == "" and "3 grasps" in r.stdout
+    names = sorted(p.name for p in out.iterdir())
+    expected = ["cloud.npz", "grasp_000.obj", "grasp_001.obj", "grasp_002.obj", "grasps.json"]
+    assert names == sorted(expected + ["scene.png", "viewer.html"])
+    assert _leftovers(tmp_path) == []
+    record = json.loads((out / "grasps.json").read_text())
+    cloud = np.load(out / "cloud.npz")
+    assert cloud["points"].shape == (2000, 3) and (cloud["labels"] == 1).sum() == 1000
+    plane = np.asarray(record["table_plane"])
+    obj_pts = cloud["points"][cloud["labels"] == 1].astype(np.float64)
+    assert len(record["grasps"]) == 3
+    for g in record["grasps"]:
+        H = np.asarray(g["hand"])
+        assert H.shape == (61,)
+        np.testing.assert_array_equal(
+            np.concatenate([g["betas"], g["hand_pose"], g["global_orient"], g["transl"]]), H
+        )
+        mesh = trimesh.load(out / g["mesh"], process=False)
+        assert len(mesh.vertices) == 1500 and mesh.is_watertight
+        v = np.asarray(mesh.vertices)
+        # The JSON's derived numbers, recomputed from the mesh file by brute force.
+        assert abs((v @ plane[:3] + plane[3]).min() - g["min_height_above_table"]) < 1e-5
+        brute = np.sqrt(((v[:, None] - obj_pts[None]) ** 2).sum(-1)).min()
+        assert brute >= g["min_distance_to_object"] - 1e-5  # the JSON used every object point
+        np.testing.assert_allclose(g["wrist"], v.mean(0), atol=0.15)  # the wrist is on the hand
+    with Image.open(out / "scene.png") as im:
+        assert im.size == (800, 600)
+        assert len(im.getcolors(maxcolors=1 << 20) or range(1000)) > 50
+    page = (out / "viewer.html").read_text()
+    assert "https://" not in page and "http://" not in page and page.count("grasp 2") == 1
+
+
+def test_depth_image_gives_the_same_cloud_and_grasps(tmp_path, model):
+    cfg = SampleConfig(num=2, steps=4, seed=7, render_png=False)
+    a = sample_capture(input_path=EXAMPLE, out_dir=tmp_path / "a", model=model, config=cfg)
+    b = sample_capture(
+        input_path=DEPTH, intrinsics=INTRINSICS, out_dir=tmp_path / "b", model=model, config=cfg
+    )
+    np.testing.assert_array_equal(a.scene.points, b.scene.points)
+    np.testing.assert_array_equal(a.scene.table_plane, b.scene.table_plane)
+    np.testing.assert_array_equal(a.grasps.hand, b.grasps.hand)
+    other = SampleConfig(num=2, steps=4, seed=8, render_png=False)
+    c = sample_capture(input_path=EXAMPLE, out_dir=tmp_path / "c", model=model, config=other)
+    assert not np.allclose(a.grasps.hand, c.grasps.hand)  # the seed is what fixed them
+
+
+def _bad_inputs(tmp: Path) -> dict[str, tuple[list[str], str]]:
+    cloud = read_example()
+    plane = np.asarray(json_plane(cloud))
+    heights = cloud @ plane[:3] + plane[3]
+    table_only = cloud[np.abs(heights) < 0.004]
+    obj = np.flatnonzero(heights > 0.02)
+    few = np.concatenate([table_only, cloud[obj[np.argsort(heights[obj])[-30:]]]])
+    rng = np.random.default_rng(0)
+    blob = rng.normal(size=(4000, 3)) * 0.05 + [0, 0, 0.6]
+    files = {
+        "empty": (tmp / "empty.ply", None),
+        "unreadable": (tmp / "junk.pcd", b"\x00\x01 not a cloud"),
+        "no_table": (tmp / "blob.npy", blob),
+        "no_object": (tmp / "table.npy", table_only),
+        "too_few": (tmp / "few.npy", few),
+        "millimetres": (tmp / "mm.npy", cloud * 1000.0),
+    }
+    cases = {}
+    for key, (path, data) in files.items():
+        if data is None:
+            path.write_bytes(b"")
+        elif isinstance(data, bytes):
+            path.write_bytes(data)
+        else:
+            np.save(path, data.astype(np.float32))
+        cases[key] = [str(path)]
+    return {
+        "empty": (cases["empty"], "the file is empty"),
+        "unreadable": (cases["unreadable"], "cannot read a point cloud"),
+        "no_table": (cases["no_table"], "no table plane found"),
+        "no_object": (cases["no_object"], "no object above the table"),
+        "too_few": (cases["too_few"], "too few object points: the object above the table has 30"),
+        "millimetres": (cases["millimetres"], "looks like millimetres"),
+    }
+
+
+def read_example() -> np.ndarray:
+    from s2hgrasp.capture import read_capture
+
+    return read_capture(EXAMPLE).points.astype(np.float64)
+
+
+def json_plane(cloud: np.ndarray) -> np.ndarray:
+    from s2hgrasp.capture import prepare_scene
+
+    return prepare_scene(cloud).table_plane
+
+
+BAD = ["empty", "unreadable", "no_table", "no_object", "too_few", "millimetres"]
+
+
+@pytest.mark.parametrize("case", BAD)
+def test_bad_input_one_line_nonzero_and_nothing_written(tmp_path, checkpoint, script, capsys, case):
+    inputs = tmp_path / "inputs"
+    inputs.mkdir()
+    argv, message = _bad_inputs(inputs)[case]
+    out = tmp_path / "results" / "run"
+    code = script.main(["--input", *argv, "--checkpoint", str(checkpoint), "--out", str(out)])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert err.count("\n") == 1 and err.startswith("sample.py: error: ") and message in err, err
+    assert not out.exists()
+    assert not (tmp_path / "results").exists() or list((tmp_path / "results").iterdir()) == []
+
+
+def test_mm_cloud_with_units_mm_runs_like_the_metres_cloud(tmp_path, model):
+    cloud = read_example()
+    np.save(tmp_path / "mm.npy", (cloud * 1000.0).astype(np.float32))
+    cfg = SampleConfig(num=1, steps=2, render_png=False)
+    mm = sample_capture(
+        input_path=tmp_path / "mm.npy", units="mm", out_dir=tmp_path / "a", model=model, config=cfg
+    )
+    m = sample_capture(input_path=EXAMPLE, out_dir=tmp_path / "b", model=model, config=cfg)
+    np.testing.assert_allclose(mm.scene.points, m.scene.points, atol=1e-6)
+
+
+def test_failure_while_writing_leaves_nothing(tmp_path, model, monkeypatch):
+    import s2hgrasp.capture.pipeline as pipeline
+
+    def broken_viewer(*args, **kwargs):
+        raise OSError("disk full")
+
+    monkeypatch.setattr("s2hgrasp.viz.html_viewer.write_viewer", broken_viewer)
+    out = tmp_path / "run"
+    cfg = SampleConfig(num=1, steps=2, render_png=False)
+    with pytest.raises(OSError, match="disk full"):
+        pipeline.sample_capture(input_path=EXAMPLE, out_dir=out, model=model, config=cfg)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_existing_output_folder_needs_overwrite(tmp_path, checkpoint, script, capsys):
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "keep.txt").write_text("mine")
+    argv = ["--input", str(EXAMPLE), "--checkpoint", str(checkpoint), "--out", str(out), "--num",
+            "1", *STEPS, "render_png=false"]  # fmt: skip
+    assert script.main(argv) == 2
+    assert "pass --overwrite" in capsys.readouterr().err
+    assert (out / "keep.txt").read_text() == "mine"
+    assert script.main([*argv, "--overwrite"]) == 0
+    assert not (out / "keep.txt").exists() and (out / "grasp_000.obj").is_file()
+    assert _leftovers(tmp_path) == []
+
+
+def test_missing_checkpoint_and_bad_override_are_one_line_errors(tmp_path, script, capsys):
+    out = tmp_path / "run"
+    assert script.main(["--input", str(EXAMPLE), "--out", str(out)]) == 2
+    assert "pass --checkpoint" in capsys.readouterr().err
+    assert script.main(["--input", str(EXAMPLE), "--out", str(out), "preprocess.nope=1"]) == 2
+    assert capsys.readouterr().err.count("\n") == 1
+    assert not out.exists()
+
+
+@pytest.mark.skipif(
+    not SHIPPED_CHECKPOINT.is_file(),
+    reason="grasp quality needs the trained shipped checkpoint (issue 8); enable once it exists",
+)
+def test_trained_model_puts_hands_on_the_object_and_above_the_table(tmp_path):
+    from s2hgrasp.capture.pipeline import load_sampling_model
+
+    model = load_sampling_model(SHIPPED_CHECKPOINT)
+    done = sample_capture(
+        input_path=EXAMPLE, out_dir=tmp_path / "run", model=model, config=SampleConfig(num=8)
+    )
+    record = json.loads(done.grasps_json.read_text())
+    near = [g["min_distance_to_object"] < 0.01 for g in record["grasps"]]
+    above = [g["min_height_above_table"] > -0.005 for g in record["grasps"]]
+    assert sum(near) >= 6, near  # most hands touch (within 1 cm of) the object
+    assert all(above), above  # no hand sinks into the table
