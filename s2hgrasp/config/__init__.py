@@ -4,8 +4,16 @@ from s2hgrasp.config.core import (
     ConfigError,
     apply_overrides,
     config_to_dict,
+    from_dict,
     load_config,
     save_config,
 )
 
-__all__ = ["ConfigError", "apply_overrides", "config_to_dict", "load_config", "save_config"]
+__all__ = [
+    "ConfigError",
+    "apply_overrides",
+    "config_to_dict",
+    "from_dict",
+    "load_config",
+    "save_config",
+]

@@ -1,0 +1,143 @@
+"""Training configuration: the dataclass tree behind ``scripts/train.py``.
+
+Defaults are the paper's implementation details (S2HGrasp, CVPR 2024, Sec. 5 "Implementation
+Details"): Adam, learning rate 1e-4 halved after epochs 100, 160 and 180, 200 epochs, batch 60,
+and a GSP pre-training stage of 200 epochs before the whole model is trained. YAML files in
+``configs/`` hold only what differs (STYLE.md, item 3).
+
+The training loop itself (``s2hgrasp.engine.train.fit``) needs only the sections ``data``,
+``optim``, ``schedule`` and ``run``; it is typed against :class:`EngineSections` so that a test
+can drive it with a tiny model and its own config dataclass carrying the same sections.
+``TrainConfig`` adds the S2HGrasp model config, the stage and the GSP initialisation.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+from typing import Any, Literal, Protocol
+
+from s2hgrasp.models.s2hgrasp_net import S2HGraspConfig
+
+Stage = Literal["gsp_pretrain", "full"]
+
+
+@dataclasses.dataclass
+class DataConfig:
+    """Where the built dataset lies and how it is batched.
+
+    ``root`` is a directory written by the dataset builder (``scripts/build_dataset.py``);
+    ``split`` picks its split file (View-S2HGD: "view", Object-S2HGD: "object").
+    ``batch_size`` is per process: under DDP the effective batch is ``batch_size * world_size``.
+    """
+
+    root: Path = Path("data/built/s2hgd")
+    split: Literal["view", "object"] = "view"
+    train_part: Literal["train", "test"] = "train"
+    val_part: Literal["train", "test"] = "test"
+    batch_size: int = 60
+    val_batch_size: int = 60
+    num_workers: int = 0
+    # Subsets for quick runs and tests; None keeps every sample.
+    max_train_samples: int | None = None
+    max_val_samples: int | None = None
+
+
+@dataclasses.dataclass
+class OptimConfig:
+    """Optimizer (the paper: Adam, lr 1e-4)."""
+
+    name: Literal["adam", "adamw"] = "adam"
+    lr: float = 1e-4
+    betas: tuple[float, float] = (0.9, 0.999)
+    weight_decay: float = 0.0
+    # Clip the global gradient norm to this value; None leaves gradients alone (the paper).
+    grad_clip_norm: float | None = None
+
+
+@dataclasses.dataclass
+class ScheduleConfig:
+    """Epoch budget and the step learning-rate schedule (lr × gamma after each milestone)."""
+
+    epochs: int = 200
+    milestones: tuple[int, ...] = (100, 160, 180)
+    gamma: float = 0.5
+    # Stop after this many optimizer steps in total (quick runs, tests); None runs all epochs.
+    max_steps: int | None = None
+
+
+@dataclasses.dataclass
+class RunConfig:
+    """Run directory, device, seeding, logging, checkpointing and validation cadence.
+
+    The run directory is ``out_dir / name``; it holds ``config.yaml``, ``metrics.jsonl``,
+    ``ckpt_last.pt`` and every ``keep_every_epochs``-th ``ckpt_epochNNNN.pt``.
+    ``device: auto`` picks CUDA when available, else the CPU. ``num_threads: 0`` keeps torch's
+    default intra-op thread count (one per core; under ``torchrun`` with several processes
+    torchrun sets ``OMP_NUM_THREADS=1`` unless the caller sets it).
+    """
+
+    name: str = "s2hgrasp"
+    out_dir: Path = Path("runs")
+    seed: int = 0
+    device: str = "auto"
+    num_threads: int = 0
+    deterministic: bool = False
+    log_every_steps: int = 20
+    progress: bool = True
+    tensorboard: bool = False
+    ckpt_every_steps: int = 0  # 0: only at the end of each epoch
+    keep_every_epochs: int = 50  # also keep ckpt_epochNNNN.pt every this many epochs; 0: never
+    val_every_epochs: int = 10  # 0: no validation
+    # The quick metric subset: sample one grasp for this many validation scenes and score
+    # contact and penetration depth against the object mesh (0: losses only).
+    val_metric_scenes: int = 32
+    val_ddim_steps: int = 20
+
+
+class EngineSections(Protocol):
+    """What the training loop reads from a config: any dataclass with these sections."""
+
+    data: DataConfig
+    optim: OptimConfig
+    schedule: ScheduleConfig
+    run: RunConfig
+
+
+@dataclasses.dataclass
+class TrainConfig:
+    """The whole training run of S2HGrasp.
+
+    ``stage: gsp_pretrain`` trains only the Global Shape Perception (completion) loss, the
+    paper's pre-training; ``stage: full`` trains the whole model and may start from a
+    pre-trained GSP checkpoint (``init_from``), whose encoder and GSP weights are copied.
+    """
+
+    stage: Stage = "full"
+    init_from: Path | None = None
+    data: DataConfig = dataclasses.field(default_factory=DataConfig)
+    model: S2HGraspConfig = dataclasses.field(default_factory=S2HGraspConfig)
+    optim: OptimConfig = dataclasses.field(default_factory=OptimConfig)
+    schedule: ScheduleConfig = dataclasses.field(default_factory=ScheduleConfig)
+    run: RunConfig = dataclasses.field(default_factory=RunConfig)
+
+
+def run_dir_of(cfg: EngineSections) -> Path:
+    """The run directory ``cfg.run.out_dir / cfg.run.name``."""
+    return Path(cfg.run.out_dir) / cfg.run.name
+
+
+def config_from_dict(cls: type[Any], data: dict[str, Any], overrides: tuple[str, ...] = ()) -> Any:
+    """Rebuild a config dataclass from a plain dict (a checkpoint's), strictly, plus overrides."""
+    from s2hgrasp.config.core import apply_overrides, from_dict
+
+    data = apply_overrides(_deep_copy(data), overrides)
+    return from_dict(cls, data)
+
+
+def _deep_copy(data: Any) -> Any:
+    if isinstance(data, dict):
+        return {k: _deep_copy(v) for k, v in data.items()}
+    if isinstance(data, list):
+        return [_deep_copy(v) for v in data]
+    return data

@@ -1,0 +1,38 @@
+"""Plot a run's training curves (loss terms, learning rate, validation metrics) to a PNG.
+
+    python scripts/plot_training.py runs/NAME [--out runs/NAME/training.png]
+
+The argument is a run directory or its ``metrics.jsonl``. Bad input exits with status 2 and
+one line on stderr.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("run", help="run directory or metrics.jsonl")
+    parser.add_argument("--out", help="PNG path (default: beside the log, training.png)")
+    args = parser.parse_args(argv)
+    log = Path(args.run)
+    if log.is_dir():
+        log = log / "metrics.jsonl"
+    out = Path(args.out) if args.out else log.parent / "training.png"
+    try:
+        from s2hgrasp.engine.curves import plot_training_curves
+        from s2hgrasp.engine.logging import read_log
+
+        panels = plot_training_curves(read_log(log), out_path=out, title=log.parent.name)
+    except (ValueError, FileNotFoundError) as exc:
+        print(f"plot_training.py: error: {exc}", file=sys.stderr)
+        return 2
+    print(f"wrote {out} ({len(panels)} panels)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
