@@ -53,6 +53,7 @@ from s2hgrasp.scenes.raycast import (
     backproject,
 )
 from s2hgrasp.scenes.settle import settle_object
+from s2hgrasp.sharding import Shard
 
 __all__ = [
     "BuildResult",
@@ -78,15 +79,9 @@ def _file_hash(path: Path) -> str:
 
 
 def parse_shard(text: str) -> tuple[int, int]:
-    """ "K/N" → (K, N) with 0 ≤ K < N; anything else is a one-line ValueError."""
-    try:
-        k_str, n_str = text.split("/")
-        k, n = int(k_str), int(n_str)
-    except ValueError:
-        raise ValueError(f"--shard must look like K/N (e.g. 0/4), got {text!r}") from None
-    if n < 1 or not 0 <= k < n:
-        raise ValueError(f"--shard {text}: need 0 <= K < N (shards are numbered from 0)")
-    return k, n
+    """ "K/N" -> (K, N) with 0 <= K < N (the project's one convention, s2hgrasp.sharding)."""
+    shard = Shard.parse(text)
+    return shard.index, shard.count
 
 
 def unit_fingerprint(config: BuildConfig) -> str:

@@ -166,9 +166,9 @@ def read_checkpoint(path: str | Path) -> Checkpoint:
 
 
 def _default_build_model(cfg: Any) -> nn.Module:
-    from s2hgrasp.models.s2hgrasp_net import build_model
+    from s2hgrasp.models.baselines import build_from_config
 
-    return build_model(cfg.model)
+    return build_from_config(cfg)
 
 
 def _default_config_cls() -> type[Any]:

@@ -17,6 +17,7 @@ import dataclasses
 from pathlib import Path
 from typing import Any, Literal, Protocol
 
+from s2hgrasp.models.baselines import Arch, BaselineConfig
 from s2hgrasp.models.s2hgrasp_net import S2HGraspConfig
 
 Stage = Literal["gsp_pretrain", "full"]
@@ -115,6 +116,9 @@ class TrainConfig:
 
     stage: Stage = "full"
     init_from: Path | None = None
+    # arch: which network (S2HGrasp or a baseline of s2hgrasp.models.baselines); baseline: sizes.
+    arch: Arch = "s2hgrasp"
+    baseline: BaselineConfig = dataclasses.field(default_factory=BaselineConfig)
     data: DataConfig = dataclasses.field(default_factory=DataConfig)
     model: S2HGraspConfig = dataclasses.field(default_factory=S2HGraspConfig)
     optim: OptimConfig = dataclasses.field(default_factory=OptimConfig)

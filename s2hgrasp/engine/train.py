@@ -557,8 +557,10 @@ def train(cfg: TrainConfig, *, resume: Path | None = None) -> FitResult:
     """
     from s2hgrasp.data.dataset import S2HGDataset, collate_samples
     from s2hgrasp.engine.quick_metrics import QuickGraspMetrics
-    from s2hgrasp.models.s2hgrasp_net import build_model
+    from s2hgrasp.models.baselines import build_from_config, init_weights_for
 
+    if cfg.stage == "gsp_pretrain" and cfg.arch != "s2hgrasp":
+        raise ValueError(f"stage gsp_pretrain is only for arch s2hgrasp, not {cfg.arch}")
     env = setup_distributed(device=cfg.run.device)
     try:
         d = cfg.data
@@ -579,15 +581,21 @@ def train(cfg: TrainConfig, *, resume: Path | None = None) -> FitResult:
                 f"{cfg.model.num_categories}"
             )
         seed_everything(cfg.run.seed)  # the same initial weights in every process and run
-        model = build_model(cfg.model)
+        model = build_from_config(cfg)
         if cfg.init_from is not None and resume is None:
             src = read_checkpoint(cfg.init_from)
-            names = load_matching_weights(model, src.model, prefixes=("encoder.", "gsp."))
+            weights, prefixes = init_weights_for(cfg.arch, src.model)
+            names = load_matching_weights(model, weights, prefixes=prefixes)
             if env.is_main:
-                print(f"init_from {cfg.init_from}: copied {len(names)} encoder/GSP tensors")
+                copied = f"copied {len(names)} tensors ({', '.join(prefixes)})"
+                print(f"init_from {cfg.init_from}: {copied}")
         pretrain = cfg.stage == "gsp_pretrain"
         validator = None
-        if not pretrain and cfg.run.val_metric_scenes > 0:
+        if (
+            not pretrain
+            and cfg.run.val_metric_scenes > 0
+            and getattr(model, "generates_grasps", True)
+        ):
             validator = QuickGraspMetrics(
                 val_set,
                 num_scenes=cfg.run.val_metric_scenes,

@@ -1,0 +1,887 @@
+"""Evaluation: generate grasps for every test scene, score them against the full object meshes,
+and collect one record per grasp (DESIGN.md "Metrics"; the paper's Tables 1–4 protocol).
+
+Scenes come from a built dataset's test split (:class:`DatasetScenes`: View-S2HGD or
+Object-S2HGD) or are made on the fly from a folder of unseen meshes (:class:`ObjectFolderScenes`,
+the paper's HO3D / ObMan-object generalization sets: a few resting poses × a few camera views
+per mesh, with the dataset builder's settle / camera / ray-cast / cloud code, no annotations).
+
+For each method (a checkpoint, rebuilt by :func:`load_generator`) and each scene, K grasps are
+sampled and scored with ``s2hgrasp.metrics.score_grasps`` against the object mesh placed by the
+scene's ``object_pose``, gravity along −(table normal) and the table plane for table
+penetration. The "GT" method scores the scene's own annotation with the same code.
+
+Sharding (``--shard K/N``): scenes are cut into consecutive batches of ``batch_size`` in a
+fixed order; shard K takes the batches b with b mod N = K, and batch b samples with a generator
+seeded by (seed, b), so the union of the shards equals the unsharded run grasp for grasp (for
+the same seed and batch size). Every record holds its 61 parameters, so the per-shard CSVs are
+all the merge step (:func:`s2hgrasp.engine.report.merge_shards`) needs.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any, NamedTuple, Protocol
+
+import numpy as np
+import torch
+from torch import nn
+from tqdm import tqdm
+
+from s2hgrasp.engine.config import TrainConfig
+from s2hgrasp.hand.params import HAND_DIM, HAND_POSE
+from s2hgrasp.metrics import GraspMetrics, score_grasps
+from s2hgrasp.models.baselines import TwoStageNet, build_from_config
+
+__all__ = [
+    "ArchTrainConfig",
+    "DatasetScenes",
+    "EvalOptions",
+    "EvalScene",
+    "GraspRecord",
+    "ObjectFolderScenes",
+    "SceneSet",
+    "evaluate_annotations",
+    "evaluate_model",
+    "load_generator",
+    "shard_batches",
+    "shard_scenes",
+]
+
+GT_METHOD = "GT"
+
+
+# TrainConfig carries ``arch`` and ``baseline``; the old name stays for readers of this module.
+ArchTrainConfig = TrainConfig
+
+
+@dataclasses.dataclass
+class EvalOptions:
+    """How grasps are generated and scored.
+
+    samples: K grasps per scene; ddim_steps / eta: DDIM settings of diffusion models (None:
+    the model's defaults); batch_size: scenes per sampling batch (also the sharding unit);
+    seed: base seed of the sampling generators; metrics: ``METRIC_NAMES`` entries or "all";
+    workers: scoring processes; shard: (K, N) of ``--shard K/N``; device: "auto", "cpu",
+    "cuda" or "cuda:N" (sampling runs there; scoring is on the CPU).
+    """
+
+    samples: int = 1
+    ddim_steps: int | None = None
+    eta: float | None = None
+    batch_size: int = 16
+    seed: int = 0
+    metrics: tuple[str, ...] = ("all",)
+    workers: int = 2
+    shard: tuple[int, int] = (0, 1)
+    device: str = "cpu"
+    progress: bool = True
+
+    def validate(self) -> None:
+        if self.samples < 1:
+            raise ValueError(f"--samples must be at least 1, got {self.samples}")
+        if self.batch_size < 1:
+            raise ValueError(f"batch size must be at least 1, got {self.batch_size}")
+        k, n = self.shard
+        if n < 1 or not 0 <= k < n:
+            raise ValueError(f"shard {k}/{n}: need 0 <= K < N")
+
+
+@dataclasses.dataclass
+class EvalScene:
+    """One test scene (one view), camera frame, metres.
+
+    scene: position in the scene set (the key of every record); points: (N, 3) float32;
+    point_labels: (N,) uint8; table_plane: (4,) n·x + d = 0, n up; object_pose: (4, 4) object
+    mesh → camera; hand: (61,) the annotated grasp, or None (no annotations);
+    sample_index: the dataset row (−1 for generated scenes).
+    """
+
+    scene: int
+    points: np.ndarray
+    point_labels: np.ndarray
+    table_plane: np.ndarray
+    object_pose: np.ndarray
+    object_id: str
+    category: str
+    pose_id: int
+    view_id: int
+    hand: np.ndarray | None
+    sample_index: int = -1
+
+
+# (batch number, that batch's scenes that exist): one shard's share of a scene set.
+SceneBatches = list[tuple[int, list[EvalScene]]]
+
+
+class SceneSet(Protocol):
+    """Test scenes addressed by position; ``scene(i)`` is None for a view that was dropped."""
+
+    has_annotations: bool
+    hand_model: str  # the hand model of the annotations ("open" or a MANO file)
+
+    def __len__(self) -> int: ...
+
+    def scene(self, i: int) -> EvalScene | None: ...
+
+    def meshes(self, object_ids: set[str]) -> dict[str, Any]: ...
+
+    def describe(self) -> dict[str, Any]: ...
+
+
+@dataclasses.dataclass
+class GraspRecord:
+    """One scored grasp: one row of the per-grasp CSV.
+
+    method: column name ("GT" for the annotations); scene / grasp: scene position and index of
+    the grasp among the scene's K; metric fields as ``GraspMetrics`` (None: not computed);
+    hand: (61,) float the grasp, camera frame.
+    """
+
+    method: str
+    scene: int
+    grasp: int
+    object_id: str
+    category: str
+    pose_id: int
+    view_id: int
+    sample_index: int
+    penetration_depth_cm: float | None
+    penetration_volume_cm3: float | None
+    intersection_volume_cm3: float | None
+    displacement_cm: float | None
+    contact: bool | None
+    table_penetration_cm: float | None
+    hand: np.ndarray
+
+    def metrics(self) -> GraspMetrics:
+        return GraspMetrics(
+            penetration_depth_cm=self.penetration_depth_cm,
+            penetration_volume_cm3=self.penetration_volume_cm3,
+            intersection_volume_cm3=self.intersection_volume_cm3,
+            displacement_cm=self.displacement_cm,
+            contact=self.contact,
+            table_penetration_cm=self.table_penetration_cm,
+            fingers_in_contact=None,
+        )
+
+    @property
+    def hand_pose(self) -> np.ndarray:
+        return np.asarray(self.hand)[HAND_POSE]
+
+
+# ---------------------------------------------------------------------------- scene sets
+
+
+class DatasetScenes:
+    """The test side of a built dataset's split (View-S2HGD "view" or Object-S2HGD "object").
+
+    max_scenes: keep an evenly spaced subset of at most this many scenes (every object keeps
+    some); None keeps all.
+    """
+
+    has_annotations = True
+
+    def __init__(
+        self, *, root: str | Path, split: str, subset: str = "test", max_scenes: int | None = None
+    ) -> None:
+        from s2hgrasp.data.dataset import S2HGDataset
+
+        if split not in ("view", "object"):
+            raise ValueError(f"--split must be 'view' or 'object', got {split!r}")
+        self.root = Path(root)
+        if not (self.root / "index.json").is_file():
+            raise ValueError(f"{self.root} is not a built dataset (no index.json)")
+        self.split = split
+        self.subset = subset
+        self.dataset = S2HGDataset(root=self.root, split=split, subset=subset)  # type: ignore[arg-type]
+        n = len(self.dataset)
+        if n == 0:
+            raise ValueError(f"{self.root}: the {split} split has no {subset} samples")
+        if max_scenes is not None and max_scenes < 1:
+            raise ValueError(f"max scenes must be positive, got {max_scenes}")
+        if max_scenes is None or max_scenes >= n:
+            self.items = list(range(n))
+        else:
+            self.items = np.unique(np.linspace(0, n - 1, max_scenes).round().astype(int)).tolist()
+        self.max_scenes = max_scenes
+        self._categories = {
+            o["object_id"]: o["category"] for o in self.dataset.store.index["objects"]
+        }
+
+    def __len__(self) -> int:
+        return len(self.items)
+
+    def scene(self, i: int) -> EvalScene:
+        s = self.dataset[self.items[i]]
+        return EvalScene(
+            scene=i,
+            points=s.points.numpy(),
+            point_labels=s.point_labels.numpy(),
+            table_plane=s.table_plane.numpy().astype(np.float64),
+            object_pose=s.object_pose.numpy().astype(np.float64),
+            object_id=s.object_id,
+            category=self._categories.get(s.object_id, ""),
+            pose_id=int(s.pose_id),
+            view_id=int(s.view_id),
+            hand=s.hand.numpy(),
+            sample_index=int(s.index),
+        )
+
+    def meshes(self, object_ids: set[str]) -> dict[str, Any]:
+        from s2hgrasp.engine.quick_metrics import object_meshes
+
+        return object_meshes(self.dataset.store, object_ids)
+
+    @property
+    def hand_model(self) -> str:
+        """The hand model the dataset's annotations use (its build config's ``hand``)."""
+        return str(self.dataset.store.index.get("config", {}).get("hand", "open"))
+
+    def describe(self) -> dict[str, Any]:
+        return {
+            "kind": "dataset",
+            "root": str(self.root),
+            "split": self.split,
+            "subset": self.subset,
+            "max_scenes": self.max_scenes,
+        }
+
+
+class ObjectFolderScenes:
+    """Single-view test scenes made from a folder of meshes (no annotations).
+
+    objects: the meshes (``load_mesh_folder``); build: a ``BuildConfig`` giving the settle,
+    camera and cloud settings (and ``seed``); poses: resting poses per object; views: camera
+    views per pose, evenly spaced over the build's camera rig. Scene i is (object, pose, view)
+    in that order; it is rendered when asked for and is None when the view is dropped (too few
+    object or table pixels, the builder's rule). Every draw is seeded from (seed, object id,
+    pose, view), so any scene can be rebuilt alone (shards, renders).
+    """
+
+    has_annotations = False
+    hand_model = "open"  # no annotations; unused
+
+    def __init__(
+        self,
+        *,
+        objects: Sequence[Any],
+        build: Any,
+        poses: int,
+        views: int,
+        folder: str | Path | None = None,
+        units: str = "m",
+    ) -> None:
+        if not objects:
+            raise ValueError("the object folder holds no meshes")
+        if poses < 1 or views < 1:
+            raise ValueError("--poses and --views must be at least 1")
+        total = build.cameras.views
+        if views > total:
+            raise ValueError(f"--views {views} exceeds the {total} cameras of the rig")
+        self.objects = list(objects)
+        self.build = build
+        self.poses = poses
+        self.view_ids = np.unique(np.linspace(0, total - 1, views).round().astype(int)).tolist()
+        self.folder = None if folder is None else str(folder)
+        self.units = units
+        self._settled: dict[tuple[int, int], Any] = {}
+
+    def __len__(self) -> int:
+        return len(self.objects) * self.poses * len(self.view_ids)
+
+    def _pose(self, obj_index: int, pose_id: int) -> Any:
+        from s2hgrasp.data.builder import _STREAM_SETTLE, _stable_int
+        from s2hgrasp.scenes.settle import settle_object
+
+        key = (obj_index, pose_id)
+        if key not in self._settled:
+            obj = self.objects[obj_index]
+            rng = np.random.default_rng(
+                [self.build.seed, _stable_int(obj.object_id), pose_id, _STREAM_SETTLE]
+            )
+            self._settled[key] = settle_object(
+                vertices=obj.vertices,
+                faces=obj.faces,
+                rng=rng,
+                settings=self.build.settle.settings(),
+            )
+        return self._settled[key]
+
+    def scene(self, i: int) -> EvalScene | None:
+        from s2hgrasp.data.builder import _STREAM_VIEW, _stable_int, sample_cloud
+        from s2hgrasp.scenes.cameras import camera_rings
+        from s2hgrasp.scenes.raycast import SceneRaycaster
+
+        if not 0 <= i < len(self):
+            raise IndexError(f"scene {i} out of range for {len(self)} scenes")
+        per_object = self.poses * len(self.view_ids)
+        obj_index, rest = divmod(i, per_object)
+        pose_id, v = divmod(rest, len(self.view_ids))
+        view_id = self.view_ids[v]
+        obj = self.objects[obj_index]
+        pose = self._pose(obj_index, pose_id)
+        cfg = self.build
+        world = obj.vertices @ pose.rotation.T + pose.translation
+        target = 0.5 * (world.min(axis=0) + world.max(axis=0))
+        rig = camera_rings(
+            target=target,
+            heights=cfg.cameras.heights,
+            per_ring=cfg.cameras.per_ring,
+            radius=cfg.cameras.radius,
+        )
+        extrinsic = rig.extrinsics[view_id]
+        caster = SceneRaycaster(
+            object_vertices=world,
+            object_faces=obj.faces,
+            table_size=cfg.table_size,
+            nthreads=cfg.raycast_threads,
+        )
+        intr = cfg.cameras.intrinsics()
+        rng = np.random.default_rng(
+            [cfg.seed, _stable_int(obj.object_id), pose_id, _STREAM_VIEW, view_id]
+        )
+        render = caster.render(
+            intrinsics=intr,
+            extrinsic=extrinsic,
+            depth_noise_std=cfg.cameras.depth_noise_std,
+            rng=rng,
+        )
+        view = sample_cloud(render=render, intrinsics=intr, cloud=cfg.cloud, rng=rng)
+        if view.drop_reason:
+            return None
+        normal = extrinsic[:3, 2]  # the table's up normal (world z) in the camera frame
+        plane = np.concatenate([normal, [-float(normal @ extrinsic[:3, 3])]])
+        return EvalScene(
+            scene=i,
+            points=view.points,
+            point_labels=view.labels,
+            table_plane=plane.astype(np.float64),
+            object_pose=extrinsic @ pose.matrix,
+            object_id=obj.object_id,
+            category=obj.category,
+            pose_id=pose_id,
+            view_id=view_id,
+            hand=None,
+        )
+
+    def meshes(self, object_ids: set[str]) -> dict[str, Any]:
+        found = {o.object_id: o for o in self.objects if o.object_id in object_ids}
+        missing = sorted(object_ids - set(found))
+        if missing:
+            raise ValueError(f"objects {missing[:3]} are not in the mesh folder")
+        return found
+
+    def describe(self) -> dict[str, Any]:
+        from s2hgrasp.config import config_to_dict
+
+        return {
+            "kind": "objects",
+            "folder": self.folder,
+            "units": self.units,
+            "poses": self.poses,
+            "views": len(self.view_ids),
+            "build": config_to_dict(self.build),
+        }
+
+
+# ---------------------------------------------------------------------------- models
+
+
+def load_generator(
+    path: str | Path, *, device: str = "cpu", overrides: tuple[str, ...] = ()
+) -> tuple[nn.Module, ArchTrainConfig]:
+    """A grasp generator rebuilt from its checkpoint alone (any arch but "pcn"), eval mode."""
+    from s2hgrasp.engine.checkpoint import load_checkpoint
+
+    loaded = load_checkpoint(
+        path,
+        device=device,
+        overrides=overrides,
+        config_cls=ArchTrainConfig,
+        build_model=build_from_config,
+    )
+    model = loaded.model
+    if not getattr(model, "generates_grasps", True):
+        raise ValueError(
+            f"checkpoint {path} is a {loaded.cfg.arch} model, which generates no grasps "
+            "(evaluate the pcn_gc / pcn_dg pipelines built on it)"
+        )
+    return model, loaded.cfg
+
+
+def shard_batches(*, num_scenes: int, batch_size: int, shard: tuple[int, int]) -> list[range]:
+    """The batches (ranges of scene positions) that shard (K, N) evaluates."""
+    k, n = shard
+    starts = range(0, num_scenes, batch_size)
+    return [range(s, min(s + batch_size, num_scenes)) for b, s in enumerate(starts) if b % n == k]
+
+
+def _batch_seed(seed: int, batch: int) -> int:
+    return (seed * 1_000_003 + batch * 7919 + 17) % 2**63
+
+
+def _hand_vertices(hand: nn.Module, H: np.ndarray, *, chunk: int = 256) -> np.ndarray:
+    """H: (G, 61) -> (G, V, 3) float64 posed vertices (same frame as H)."""
+    dtype = next((t.dtype for t in hand.buffers() if t.is_floating_point()), torch.float32)
+    device = next((t.device for t in hand.buffers()), torch.device("cpu"))
+    out = []
+    with torch.no_grad():
+        for s in range(0, len(H), chunk):
+            h = torch.as_tensor(H[s : s + chunk], dtype=dtype, device=device)
+            out.append(hand.forward_vector(h).vertices.double().cpu().numpy())
+    return np.concatenate(out) if out else np.zeros((0, 0, 3))
+
+
+class _MeshArrays(NamedTuple):
+    vertices: np.ndarray  # (V, 3) float64, object frame
+    faces: np.ndarray  # (F, 3) int64
+
+
+def _score(
+    *,
+    method: str,
+    scenes: list[EvalScene],
+    hands: np.ndarray,
+    hand: nn.Module,
+    scene_set: SceneSet,
+    options: EvalOptions,
+) -> list[GraspRecord]:
+    """Score hands (S, K, 61) of ``scenes`` and make their records."""
+    S, K = hands.shape[:2]
+    if S == 0:
+        return []
+    flat = hands.reshape(S * K, HAND_DIM).astype(np.float64)
+    if not np.all(np.isfinite(flat)):
+        raise FloatingPointError(f"{method}: the model produced non-finite hand parameters")
+    # Writable copies: ObjectMesh freezes its arrays, and manifold3d (the exact intersection
+    # volume) rejects read-only buffers.
+    meshes = {
+        oid: _MeshArrays(vertices=np.array(m.vertices), faces=np.array(m.faces))
+        for oid, m in scene_set.meshes({s.object_id for s in scenes}).items()
+    }
+    rep = [s for s in scenes for _ in range(K)]
+    results = score_grasps(
+        hand_vertices=_hand_vertices(hand, flat),
+        hand_faces=hand.faces.cpu().numpy(),
+        objects=[meshes[s.object_id] for s in rep],
+        plane=np.stack([s.table_plane for s in rep]),
+        object_poses=np.stack([s.object_pose for s in rep]),
+        metrics=options.metrics,
+        workers=options.workers,
+        progress=False,
+    )
+    return [
+        GraspRecord(
+            method=method,
+            scene=s.scene,
+            grasp=j % K,
+            object_id=s.object_id,
+            category=s.category,
+            pose_id=s.pose_id,
+            view_id=s.view_id,
+            sample_index=s.sample_index,
+            penetration_depth_cm=m.penetration_depth_cm,
+            penetration_volume_cm3=m.penetration_volume_cm3,
+            intersection_volume_cm3=m.intersection_volume_cm3,
+            displacement_cm=m.displacement_cm,
+            contact=m.contact,
+            table_penetration_cm=m.table_penetration_cm,
+            hand=flat[j].astype(np.float32),
+        )
+        for j, (s, m) in enumerate(zip(rep, results, strict=True))
+    ]
+
+
+def shard_scenes(scene_set: SceneSet, options: EvalOptions) -> SceneBatches:
+    """(batch number, the batch's scenes that exist) for this shard."""
+    out = []
+    batches = shard_batches(
+        num_scenes=len(scene_set), batch_size=options.batch_size, shard=options.shard
+    )
+    for r in batches:
+        kept = [s for s in (scene_set.scene(i) for i in r) if s is not None]
+        out.append((r.start // options.batch_size, kept))
+    return out
+
+
+# Grasps scored per ``score_grasps`` call: large enough that its worker pool and per-object
+# caches serve many batches, small enough to bound the memory of the posed hand vertices.
+_SCORE_CHUNK = 4096
+
+
+def _score_all(
+    *,
+    method: str,
+    scenes: list[EvalScene],
+    hands: np.ndarray,
+    hand: nn.Module,
+    scene_set: SceneSet,
+    options: EvalOptions,
+) -> list[GraspRecord]:
+    """``_score`` over (S, K, 61) hands in chunks of about ``_SCORE_CHUNK`` grasps."""
+    step = max(1, _SCORE_CHUNK // max(1, hands.shape[1])) if len(hands) else 1
+    records: list[GraspRecord] = []
+    for s in range(0, len(scenes), step):
+        records += _score(
+            method=method,
+            scenes=scenes[s : s + step],
+            hands=hands[s : s + step],
+            hand=hand,
+            scene_set=scene_set,
+            options=options,
+        )
+    return records
+
+
+def evaluate_model(
+    *,
+    method: str,
+    model: nn.Module,
+    scene_set: SceneSet,
+    options: EvalOptions,
+    batches: SceneBatches | None = None,
+) -> list[GraspRecord]:
+    """Sample K grasps per scene of this shard with ``model`` and score them.
+
+    batches: this shard's scenes as ``shard_scenes`` returns them (read once and shared by
+    every method); None reads them here.
+    """
+    from s2hgrasp.engine.distributed import resolve_device
+
+    options.validate()
+    device = resolve_device(options.device)
+    model.to(device).eval()
+    batches = shard_scenes(scene_set, options) if batches is None else batches
+    all_scenes: list[EvalScene] = []
+    all_hands: list[np.ndarray] = []
+    for b, scenes in tqdm(batches, desc=f"sample {method}", disable=not options.progress):
+        if not scenes:
+            continue
+        points = torch.as_tensor(np.stack([s.points for s in scenes]), device=device)
+        gen = torch.Generator(device=device).manual_seed(_batch_seed(options.seed, b))
+        kwargs: dict[str, Any] = {"num_grasps": options.samples, "generator": gen}
+        if options.ddim_steps is not None:
+            kwargs["steps"] = options.ddim_steps
+        if options.eta is not None:
+            kwargs["eta"] = options.eta
+        if isinstance(model, TwoStageNet):
+            labels = np.stack([s.point_labels for s in scenes])
+            kwargs["point_labels"] = torch.as_tensor(labels, device=device)
+        with torch.no_grad():
+            hands = model.sample(points, **kwargs).hand  # (B, K, 61)
+        all_scenes += scenes
+        all_hands.append(hands.double().cpu().numpy())
+    if not all_scenes:
+        return []
+    return _score_all(
+        method=method,
+        scenes=all_scenes,
+        hands=np.concatenate(all_hands),
+        hand=model.hand,
+        scene_set=scene_set,
+        options=options,
+    )
+
+
+def evaluate_annotations(
+    *,
+    scene_set: SceneSet,
+    hand: nn.Module,
+    options: EvalOptions,
+    batches: SceneBatches | None = None,
+) -> list[GraspRecord]:
+    """The "GT" column: this shard's annotated grasps scored by the same code (one per scene)."""
+    options.validate()
+    if not scene_set.has_annotations:
+        return []
+    batches = shard_scenes(scene_set, options) if batches is None else batches
+    scenes = [s for _, part in batches for s in part]
+    if not scenes:
+        return []
+    return _score_all(
+        method=GT_METHOD,
+        scenes=scenes,
+        hands=np.stack([s.hand for s in scenes])[:, None],  # (S, 1, 61)
+        hand=hand,
+        scene_set=scene_set,
+        options=options,
+    )
+
+
+def badness(record: GraspRecord) -> float:
+    """Ranking of best / worst cases: penetration volume (cm³) + displacement (cm), plus 10
+    for a grasp that does not touch the object (missing metrics count as 0)."""
+    vol = record.penetration_volume_cm3 or 0.0
+    disp = record.displacement_cm or 0.0
+    miss = 10.0 if record.contact is False else 0.0
+    value = vol + disp + miss
+    return value if math.isfinite(value) else math.inf
+
+
+# ---------------------------------------------------------------------------- the whole run
+
+
+@dataclasses.dataclass
+class EvalRun:
+    """What :func:`run_evaluation` did: the records of this shard, and the report files when
+    the run (or the shard that completed the set) wrote them."""
+
+    records: list[GraspRecord]
+    shard_csv: Path | None
+    report: Any  # s2hgrasp.engine.report.ReportFiles, or None while shards are missing
+    methods: list[str]
+
+
+def open_scene_set(description: dict[str, Any]) -> SceneSet:
+    """Rebuild a scene set from its ``describe()`` (the merge step renders from it)."""
+    kind = description.get("kind")
+    if kind == "dataset":
+        return DatasetScenes(
+            root=description["root"],
+            split=description["split"],
+            subset=description.get("subset", "test"),
+            max_scenes=description.get("max_scenes"),
+        )
+    if kind == "objects":
+        return object_folder_scenes(
+            folder=description["folder"],
+            poses=int(description["poses"]),
+            views=int(description["views"]),
+            build=description.get("build"),
+            units=description.get("units", "m"),
+        )
+    raise ValueError(f"unknown scene set kind {kind!r}")
+
+
+def object_folder_scenes(
+    *,
+    folder: str | Path,
+    poses: int = 2,
+    views: int = 3,
+    build: Any = None,
+    units: str = "m",
+) -> ObjectFolderScenes:
+    """Scenes of every mesh under ``folder`` (``load_mesh_folder`` layout: one sub-folder per
+    category). build: a ``BuildConfig``, its dict, or None (the builder's defaults)."""
+    from s2hgrasp.data.config import BuildConfig
+    from s2hgrasp.engine.config import config_from_dict
+    from s2hgrasp.objects import load_mesh_folder
+
+    if build is None:
+        build = BuildConfig()
+    elif isinstance(build, dict):
+        build = config_from_dict(BuildConfig, build)
+    build.validate()
+    objs = load_mesh_folder(folder, units=units)
+    return ObjectFolderScenes(
+        objects=objs, build=build, poses=poses, views=views, folder=folder, units=units
+    )
+
+
+def _unique_names(names: list[str]) -> list[str]:
+    out: list[str] = []
+    for n in names:
+        name, i = n, 2
+        while name in out or name == GT_METHOD:
+            name, i = f"{n}_{i}", i + 1
+        out.append(name)
+    return out
+
+
+def _load_hand(name: str) -> nn.Module:
+    from s2hgrasp.hand import load_hand
+
+    return load_hand("open" if name == "open" else Path(name))
+
+
+def run_evaluation(
+    *,
+    checkpoints: Sequence[str | Path],
+    scene_set: SceneSet,
+    out_dir: str | Path,
+    options: EvalOptions,
+    names: Sequence[str] | None = None,
+    overrides: tuple[str, ...] = (),
+    renders: int = 3,
+    title: str = "",
+    roles: dict[str, str] | None = None,
+) -> EvalRun:
+    """Evaluate every checkpoint (plus the annotations as "GT") on this shard of ``scene_set``.
+
+    One shard (N = 1): the report is written to ``out_dir`` (``s2hgrasp.engine.report``).
+    N > 1: the shard's records go to ``out_dir/shards/``; the shard that finds every shard
+    done merges them and writes the report (as the dataset builder does).
+    names: column names (default: each checkpoint's ``run.name``). roles: role -> column
+    name for the target checks (``s2hgrasp.engine.report.check_targets``).
+    """
+    from s2hgrasp.engine import report
+
+    options.validate()
+    if not checkpoints:
+        raise ValueError("give at least one --checkpoint")
+    if names is not None and len(names) != len(checkpoints):
+        raise ValueError(f"{len(names)} names for {len(checkpoints)} checkpoints")
+    if len(scene_set) == 0:
+        raise ValueError("there are no test scenes")
+    models, method_names = [], []
+    for i, path in enumerate(checkpoints):
+        model, cfg = load_generator(path, overrides=overrides)
+        models.append(model)
+        method_names.append(names[i] if names is not None else cfg.run.name)
+    method_names = _unique_names(method_names)
+    records: list[GraspRecord] = []
+    hands: dict[str, nn.Module] = {}
+    batches = shard_scenes(scene_set, options)
+    if scene_set.has_annotations:
+        gt_hand = _load_hand(scene_set.hand_model)
+        hands[GT_METHOD] = gt_hand
+        records += evaluate_annotations(
+            scene_set=scene_set, hand=gt_hand, options=options, batches=batches
+        )
+    for name, model in zip(method_names, models, strict=True):
+        hands[name] = model.hand
+        records += evaluate_model(
+            method=name, model=model, scene_set=scene_set, options=options, batches=batches
+        )
+    meta = {
+        "title": title,
+        "methods": ([GT_METHOD] if scene_set.has_annotations else []) + method_names,
+        "checkpoints": {n: str(p) for n, p in zip(method_names, checkpoints, strict=True)},
+        "scenes": scene_set.describe(),
+        "num_scenes": len(scene_set),
+        "options": {
+            k: v for k, v in dataclasses.asdict(options).items() if k not in ("shard", "progress")
+        },
+        "num_shards": options.shard[1],
+        "roles": roles or {},
+    }
+    k, n = options.shard
+    if n == 1:
+        files = report.write_report(
+            out_dir=out_dir,
+            records=records,
+            meta=meta,
+            title=title,
+            scene_set=scene_set,
+            hands=hands,
+            renders=renders,
+            roles=roles,
+        )
+        return EvalRun(records=records, shard_csv=None, report=files, methods=meta["methods"])
+    shard_csv = report.write_records_csv(report.shard_csv_path(out_dir, options.shard), records)
+    from s2hgrasp.io import atomic_write_text
+
+    atomic_write_text(report.shard_meta_path(out_dir), json_dumps(meta))
+    try:
+        merged, meta = report.merge_shards(out_dir)
+    except ValueError:
+        return EvalRun(records=records, shard_csv=shard_csv, report=None, methods=meta["methods"])
+    files = report.write_report(
+        out_dir=out_dir,
+        records=merged,
+        meta=meta,
+        title=title,
+        scene_set=scene_set,
+        hands=hands,
+        renders=renders,
+        roles=roles,
+    )
+    return EvalRun(records=records, shard_csv=shard_csv, report=files, methods=meta["methods"])
+
+
+def json_dumps(data: Any) -> str:
+    import json
+
+    return json.dumps(data, indent=2) + "\n"
+
+
+def merge_evaluation(*, out_dir: str | Path, renders: int = 3) -> Any:
+    """The merge step on its own: combine ``out_dir/shards/*.csv`` into the report files.
+
+    Renders load each method's hand model from the checkpoints named in the shards' meta.
+    """
+    from s2hgrasp.engine import report
+
+    records, meta = report.merge_shards(out_dir)
+    hands: dict[str, nn.Module] = {}
+    scene_set = None
+    if renders > 0:
+        scene_set = open_scene_set(meta["scenes"])
+        for name, path in meta.get("checkpoints", {}).items():
+            hands[name] = load_generator(path)[0].hand
+        if scene_set.has_annotations:
+            hands[GT_METHOD] = _load_hand(scene_set.hand_model)
+    return report.write_report(
+        out_dir=out_dir,
+        records=records,
+        meta=meta,
+        title=meta.get("title", ""),
+        scene_set=scene_set,
+        hands=hands,
+        renders=renders,
+        roles=meta.get("roles") or None,
+    )
+
+
+def run_evaluation_cli(
+    *,
+    checkpoints: Sequence[Path],
+    names: Sequence[str] | None,
+    split: str | None,
+    data: str | None,
+    max_scenes: int | None,
+    objects: str | None,
+    units: str,
+    poses: int,
+    views: int,
+    data_config: str | None,
+    out: str | None,
+    options: EvalOptions,
+    overrides: tuple[str, ...] = (),
+    renders: int = 3,
+    roles: dict[str, str] | None = None,
+) -> EvalRun:
+    """``scripts/eval.py``: pick the scene set (a split of a built dataset, or ``objects``),
+    the output folder, and call :func:`run_evaluation`."""
+    from s2hgrasp.config import load_config
+    from s2hgrasp.data.config import BuildConfig
+
+    if not checkpoints:
+        raise ValueError("give at least one --checkpoint")
+    if (split is None) == (objects is None):
+        raise ValueError("give exactly one of --split view|object and --objects FOLDER")
+    for path in checkpoints:
+        if not Path(path).is_file():
+            raise ValueError(f"checkpoint {path} does not exist")
+    if objects is not None:
+        build = load_config(BuildConfig, data_config) if data_config else BuildConfig()
+        scene_set: SceneSet = object_folder_scenes(
+            folder=objects, poses=poses, views=views, build=build, units=units
+        )
+        test_name = f"objects-{Path(objects).name}"
+        title = f"Unseen objects: {objects} ({poses} poses × {views} views)"
+    else:
+        if data is None:
+            _, cfg = load_generator(checkpoints[0], overrides=overrides)
+            data = str(cfg.data.root)
+        scene_set = DatasetScenes(root=data, split=split, max_scenes=max_scenes)  # type: ignore[arg-type]
+        test_name = f"{split}"
+        title = f"{'View' if split == 'view' else 'Object'}-S2HGD test ({data})"
+    if out is None:
+        stems = "-".join(names) if names else "-".join(Path(c).parent.name for c in checkpoints)
+        out = str(Path("outputs") / "eval" / f"{stems}_{test_name}")
+    return run_evaluation(
+        checkpoints=checkpoints,
+        scene_set=scene_set,
+        out_dir=out,
+        options=options,
+        names=names,
+        overrides=overrides,
+        renders=renders,
+        title=title,
+        roles=roles,
+    )

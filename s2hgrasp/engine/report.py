@@ -1,0 +1,577 @@
+"""Evaluation outputs: per-grasp CSV, summary JSON, the paper's Table 1 in Markdown, the
+per-category breakdown, shard merging, and renders of the best and worst cases.
+
+Numbers follow DESIGN.md "Metrics": penetration depth (cm) and GraspTTA voxel penetration
+volume (cm³), simulation displacement mean and standard deviation (cm; the paper's
+"Variance" row prints the standard deviation with a ±), contact ratio (%), and diversity
+σ²_axis, σ²_angle printed ×10⁻² as in the paper; extras below the paper's rows: the exact
+intersection volume of the two meshes and the table penetration. Means are over the grasps
+that have the metric; diversity is over all grasps of a method (all scenes, all K).
+
+Table layout (the paper's Table 1): one row per metric, one column per method, "GT" first
+when the scenes carry annotations.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import io
+import json
+import math
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from s2hgrasp.engine.evaluate import GT_METHOD, GraspRecord, badness
+from s2hgrasp.hand.params import HAND_DIM
+from s2hgrasp.io import atomic_write_text
+from s2hgrasp.metrics import diversity, summarize
+
+__all__ = [
+    "MethodSummary",
+    "ReportFiles",
+    "TABLE_ROWS",
+    "TargetCheck",
+    "category_table_markdown",
+    "check_targets",
+    "merge_shards",
+    "read_records_csv",
+    "records_csv",
+    "render_cases",
+    "summarize_all",
+    "summarize_by_category",
+    "summarize_records",
+    "table_markdown",
+    "targets_markdown",
+    "write_records_csv",
+    "write_report",
+]
+
+_METRIC_FIELDS = (
+    "penetration_depth_cm",
+    "penetration_volume_cm3",
+    "intersection_volume_cm3",
+    "displacement_cm",
+    "contact",
+    "table_penetration_cm",
+)
+_KEY_FIELDS = ("method", "scene", "grasp", "object_id", "category", "pose_id", "view_id",
+               "sample_index")  # fmt: skip
+HAND_COLUMNS = tuple(f"hand_{i:02d}" for i in range(HAND_DIM))
+CSV_COLUMNS = (*_KEY_FIELDS, *_METRIC_FIELDS, *HAND_COLUMNS)
+
+
+@dataclasses.dataclass
+class MethodSummary:
+    """Table numbers of one method (or one method on one category). NaN: not computed.
+
+    diversity_*_var are the raw variances (the table prints them ×10⁻²).
+    """
+
+    method: str
+    num_grasps: int
+    num_scenes: int
+    penetration_depth_cm: float
+    penetration_volume_cm3: float
+    intersection_volume_cm3: float
+    displacement_mean_cm: float
+    displacement_std_cm: float
+    contact_ratio_percent: float
+    table_penetration_cm: float
+    diversity_axis_var: float
+    diversity_angle_var: float
+
+
+def summarize_records(method: str, records: Sequence[GraspRecord]) -> MethodSummary:
+    """The table numbers of ``records`` (all of one method)."""
+    if not records:
+        raise ValueError(f"no grasps to summarize for {method}")
+    s = summarize([r.metrics() for r in records])
+    div = diversity(hand_pose=np.stack([r.hand_pose for r in records]))
+    return MethodSummary(
+        method=method,
+        num_grasps=len(records),
+        num_scenes=len({r.scene for r in records}),
+        penetration_depth_cm=s["penetration_depth_cm_mean"],
+        penetration_volume_cm3=s["penetration_volume_cm3_mean"],
+        intersection_volume_cm3=s["intersection_volume_cm3_mean"],
+        displacement_mean_cm=s["displacement_cm_mean"],
+        displacement_std_cm=s["displacement_cm_std"],
+        contact_ratio_percent=s["contact_ratio_percent"],
+        table_penetration_cm=s["table_penetration_cm_mean"],
+        diversity_axis_var=div.axis_var,
+        diversity_angle_var=div.angle_var,
+    )
+
+
+def methods_in_order(records: Sequence[GraspRecord]) -> list[str]:
+    """Methods in first-seen order, "GT" first."""
+    seen = list(dict.fromkeys(r.method for r in records))
+    return sorted(seen, key=lambda m: (m != GT_METHOD, seen.index(m)))
+
+
+def summarize_all(records: Sequence[GraspRecord]) -> dict[str, MethodSummary]:
+    """method -> summary, in table order."""
+    return {
+        m: summarize_records(m, [r for r in records if r.method == m])
+        for m in methods_in_order(records)
+    }
+
+
+def summarize_by_category(records: Sequence[GraspRecord]) -> dict[str, dict[str, MethodSummary]]:
+    """category -> method -> summary (categories sorted, methods in table order)."""
+    out: dict[str, dict[str, MethodSummary]] = {}
+    for cat in sorted({r.category for r in records}):
+        mine = [r for r in records if r.category == cat]
+        out[cat] = summarize_all(mine)
+    return out
+
+
+# (group, label, summary field, format, scale)
+TABLE_ROWS: tuple[tuple[str, str, str, str, float], ...] = (
+    ("Penetration", "Depth (cm) ↓", "penetration_depth_cm", "{:.2f}", 1.0),
+    ("", "Volume (cm³) ↓", "penetration_volume_cm3", "{:.2f}", 1.0),
+    ("Grasp displace", "Mean (cm) ↓", "displacement_mean_cm", "{:.2f}", 1.0),
+    ("", "Variance (± std, cm) ↓", "displacement_std_cm", "±{:.2f}", 1.0),
+    ("Contact", "Ratio (%) ↑", "contact_ratio_percent", "{:.2f}", 1.0),
+    ("Diversity (σ²)", "Axis (10⁻²) ↑", "diversity_axis_var", "{:.2f}", 100.0),
+    ("", "Angle (10⁻²) ↑", "diversity_angle_var", "{:.2f}", 100.0),
+    ("Extras", "Intersection volume (cm³) ↓", "intersection_volume_cm3", "{:.2f}", 1.0),
+    ("", "Table penetration (cm) ↓", "table_penetration_cm", "{:.2f}", 1.0),
+    ("", "Grasps", "num_grasps", "{:d}", 1.0),
+)
+
+
+def _cell(value: float, fmt: str, scale: float) -> str:
+    if isinstance(value, int) and fmt == "{:d}":
+        return fmt.format(value)
+    if value is None or not math.isfinite(float(value)):
+        return "–"
+    return fmt.format(float(value) * scale)
+
+
+def table_markdown(summaries: dict[str, MethodSummary], *, title: str = "") -> str:
+    """The paper's Table 1 layout: metric rows, one column per method (GT first)."""
+    methods = list(summaries)
+    lines = [f"### {title}", ""] if title else []
+    lines.append("| | | " + " | ".join(methods) + " |")
+    lines.append("|---|---|" + "---|" * len(methods))
+    for group, label, key, fmt, scale in TABLE_ROWS:
+        cells = [_cell(getattr(summaries[m], key), fmt, scale) for m in methods]
+        lines.append(f"| {group} | {label} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+_CATEGORY_COLUMNS = (
+    ("Depth (cm)", "penetration_depth_cm", "{:.2f}"),
+    ("Volume (cm³)", "penetration_volume_cm3", "{:.2f}"),
+    ("Displace (cm)", "displacement_mean_cm", "{:.2f}"),
+    ("Contact (%)", "contact_ratio_percent", "{:.1f}"),
+)
+
+
+def category_table_markdown(by_category: dict[str, dict[str, MethodSummary]]) -> str:
+    """Per-category breakdown: one table per metric, rows categories, columns methods."""
+    seen = list(dict.fromkeys(m for per in by_category.values() for m in per))
+    methods = sorted(seen, key=lambda m: (m != GT_METHOD, seen.index(m)))
+    out = []
+    for label, key, fmt in _CATEGORY_COLUMNS:
+        out += [f"### {label}", "", "| category | grasps | " + " | ".join(methods) + " |"]
+        out.append("|---|---|" + "---|" * len(methods))
+        for cat, per in by_category.items():
+            n = max(s.num_grasps for s in per.values())
+            cells = [_cell(getattr(per[m], key), fmt, 1.0) if m in per else "–" for m in methods]
+            out.append(f"| {cat or '?'} | {n} | " + " | ".join(cells) + " |")
+        out.append("")
+    return "\n".join(out)
+
+
+# ---------------------------------------------------------------------------- CSV
+
+
+def _fmt(value: Any) -> str:
+    if value is None:
+        return ""
+    if isinstance(value, (bool, np.bool_)):
+        return "1" if value else "0"
+    if isinstance(value, float):
+        return repr(value)
+    return str(value)
+
+
+def records_csv(records: Sequence[GraspRecord]) -> str:
+    """The per-grasp CSV text (header ``CSV_COLUMNS``; empty cells: not computed)."""
+    buf = io.StringIO()
+    writer = csv.writer(buf, lineterminator="\n")
+    writer.writerow(CSV_COLUMNS)
+    for r in records:
+        row = [_fmt(getattr(r, k)) for k in (*_KEY_FIELDS, *_METRIC_FIELDS)]
+        row += [repr(float(x)) for x in np.asarray(r.hand, dtype=np.float32)]
+        writer.writerow(row)
+    return buf.getvalue()
+
+
+def write_records_csv(path: str | Path, records: Sequence[GraspRecord]) -> Path:
+    """Write the per-grasp CSV atomically."""
+    atomic_write_text(path, records_csv(records))
+    return Path(path)
+
+
+def _opt_float(text: str) -> float | None:
+    return None if text == "" else float(text)
+
+
+def read_records_csv(path: str | Path) -> list[GraspRecord]:
+    """Read a per-grasp CSV written by :func:`write_records_csv` (one-line ValueError if not)."""
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"grasp CSV {path} does not exist")
+    with path.open(newline="") as fh:
+        reader = csv.DictReader(fh)
+        if tuple(reader.fieldnames or ()) != CSV_COLUMNS:
+            raise ValueError(f"{path} is not an s2hgrasp evaluation CSV (unexpected header)")
+        out = []
+        try:
+            for row in reader:
+                out.append(
+                    GraspRecord(
+                        method=row["method"],
+                        scene=int(row["scene"]),
+                        grasp=int(row["grasp"]),
+                        object_id=row["object_id"],
+                        category=row["category"],
+                        pose_id=int(row["pose_id"]),
+                        view_id=int(row["view_id"]),
+                        sample_index=int(row["sample_index"]),
+                        penetration_depth_cm=_opt_float(row["penetration_depth_cm"]),
+                        penetration_volume_cm3=_opt_float(row["penetration_volume_cm3"]),
+                        intersection_volume_cm3=_opt_float(row["intersection_volume_cm3"]),
+                        displacement_cm=_opt_float(row["displacement_cm"]),
+                        contact=None if row["contact"] == "" else row["contact"] == "1",
+                        table_penetration_cm=_opt_float(row["table_penetration_cm"]),
+                        hand=np.array([float(row[c]) for c in HAND_COLUMNS], dtype=np.float32),
+                    )
+                )
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"{path}: bad row {reader.line_num}: {exc}") from None
+    return out
+
+
+def sort_records(records: Sequence[GraspRecord]) -> list[GraspRecord]:
+    """Table order of methods, then scene, then grasp (the unsharded order)."""
+    order = {m: i for i, m in enumerate(methods_in_order(records))}
+    return sorted(records, key=lambda r: (order[r.method], r.scene, r.grasp))
+
+
+# ---------------------------------------------------------------------------- files
+
+
+@dataclasses.dataclass
+class ReportFiles:
+    """Paths written by :func:`write_report` (renders and plot may be empty / None)."""
+
+    csv: Path
+    summary_json: Path
+    table_md: Path
+    per_category_md: Path
+    tradeoff_png: Path | None
+    renders: list[Path]
+
+
+def _json_safe(value: Any) -> Any:
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _json_safe(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_json_safe(v) for v in value]
+    return value
+
+
+def write_report(
+    *,
+    out_dir: str | Path,
+    records: Sequence[GraspRecord],
+    meta: dict[str, Any],
+    title: str = "",
+    scene_set: Any = None,
+    hands: dict[str, Any] | None = None,
+    renders: int = 3,
+    plot: bool = True,
+    roles: dict[str, str] | None = None,
+) -> ReportFiles:
+    """Write every evaluation output for ``records`` into ``out_dir``.
+
+    meta: what was evaluated (stored in summary.json). scene_set / hands (method -> hand
+    layer): needed for the best / worst renders (``renders`` of each per method; 0: none).
+    roles: role -> column for the issue's target checks (``check_targets``), written to
+    targets.md and summary.json; None: no checks.
+    """
+    out = Path(out_dir)
+    records = sort_records(records)
+    summaries = summarize_all(records)
+    by_cat = summarize_by_category(records)
+    csv_path = write_records_csv(out / "grasps.csv", records)
+    table = table_markdown(summaries, title=title)
+    table_path = out / "table.md"
+    atomic_write_text(table_path, table)
+    cat_path = out / "per_category.md"
+    atomic_write_text(cat_path, category_table_markdown(by_cat))
+    summary = {
+        "meta": meta,
+        "methods": {m: dataclasses.asdict(s) for m, s in summaries.items()},
+        "per_category": {
+            c: {m: dataclasses.asdict(s) for m, s in per.items()} for c, per in by_cat.items()
+        },
+    }
+    if roles:
+        checks = check_targets(summaries, roles)
+        summary["targets"] = [dataclasses.asdict(c) for c in checks]
+        atomic_write_text(out / "targets.md", targets_markdown(checks))
+    json_path = out / "summary.json"
+    atomic_write_text(json_path, json.dumps(_json_safe(summary), indent=2) + "\n")
+    plot_path = None
+    if plot:
+        from s2hgrasp.viz.tradeoff import plot_tradeoff
+
+        plot_path = plot_tradeoff(
+            summaries=summaries, by_category=by_cat, path=out / "tradeoff.png"
+        )
+    render_paths: list[Path] = []
+    if renders > 0 and scene_set is not None and hands:
+        render_paths = render_cases(
+            records=records,
+            scene_set=scene_set,
+            hands=hands,
+            out_dir=out / "renders",
+            count=renders,
+        )
+    return ReportFiles(
+        csv=csv_path,
+        summary_json=json_path,
+        table_md=table_path,
+        per_category_md=cat_path,
+        tradeoff_png=plot_path,
+        renders=render_paths,
+    )
+
+
+def _safe(name: str) -> str:
+    return "".join(c if c.isalnum() or c in "-_." else "_" for c in name)
+
+
+def render_cases(
+    *,
+    records: Sequence[GraspRecord],
+    scene_set: Any,
+    hands: dict[str, Any],
+    out_dir: str | Path,
+    count: int = 3,
+    size: int = 400,
+) -> list[Path]:
+    """PNG renders of each method's ``count`` best and worst grasps (ranking: ``badness``):
+    the hand (skin), the object mesh placed in the scene (blue), the input cloud (object points
+    red, table points grey), seen from the scene's camera."""
+    import torch
+
+    from s2hgrasp.viz.render import (
+        SKIN_RGBA,
+        RenderMesh,
+        RenderPoints,
+        View,
+        render_meshes,
+        save_png,
+    )
+
+    out = Path(out_dir)
+    paths: list[Path] = []
+    direction = (0.25, -0.35, -1.0)  # camera frame: from the target back toward the sensor
+    for method in methods_in_order(records):
+        hand = hands.get(method)
+        if hand is None:
+            continue
+        mine = sorted((r for r in records if r.method == method), key=badness)
+        k = min(count, len(mine))
+        cases = [("best", i + 1, r) for i, r in enumerate(mine[:k])]
+        cases += [("worst", i + 1, r) for i, r in enumerate(reversed(mine[-k:]))]
+        meshes = scene_set.meshes({r.object_id for _, _, r in cases})
+        dtype = next((t.dtype for t in hand.buffers() if t.is_floating_point()), torch.float32)
+        for kind, rank, r in cases:
+            scene = scene_set.scene(r.scene)
+            if scene is None:
+                continue
+            with torch.no_grad():
+                hv = hand.forward_vector(torch.as_tensor(r.hand[None], dtype=dtype)).vertices
+            obj = meshes[r.object_id]
+            pose = scene.object_pose
+            ov = np.asarray(obj.vertices) @ pose[:3, :3].T + pose[:3, 3]
+            hv = hv[0].double().numpy()
+            both = np.concatenate([hv, ov])
+            lo, hi = both.min(axis=0), both.max(axis=0)
+            centre, radius = 0.5 * (lo + hi), 0.5 * float(np.linalg.norm(hi - lo))
+            near = np.linalg.norm(scene.points - centre, axis=1) < 2.0 * radius
+            pts, lab = scene.points[near], scene.point_labels[near]
+            view = View(
+                direction=direction,
+                up=(0.0, -1.0, 0.0),
+                target=tuple(centre.tolist()),
+                distance=1.25 * radius / math.sin(math.radians(15.0)),
+            )
+            image = render_meshes(
+                meshes=[
+                    RenderMesh(hv, hand.faces.cpu().numpy(), SKIN_RGBA),
+                    RenderMesh(ov, np.asarray(obj.faces), (0.45, 0.6, 0.85, 0.6)),
+                ],
+                point_clouds=[
+                    RenderPoints(pts[lab == 1], (0.85, 0.2, 0.2, 1.0), 0.002),
+                    RenderPoints(pts[lab != 1], (0.55, 0.55, 0.55, 1.0), 0.002),
+                ],
+                view=view,
+                width=size,
+                height=size,
+            )
+            name = f"{_safe(method)}_{kind}_{rank}_scene{r.scene}_g{r.grasp}.png"
+            paths.append(save_png(image=image, path=out / name))
+    return paths
+
+
+# ---------------------------------------------------------------------------- shards
+
+
+def shard_csv_path(out_dir: str | Path, shard: tuple[int, int]) -> Path:
+    k, n = shard
+    return Path(out_dir) / "shards" / f"shard_{k:03d}_of_{n:03d}.csv"
+
+
+def shard_meta_path(out_dir: str | Path) -> Path:
+    return Path(out_dir) / "shards" / "meta.json"
+
+
+def merge_shards(out_dir: str | Path) -> tuple[list[GraspRecord], dict[str, Any]]:
+    """All shards' records (in the unsharded order) and the run's meta; a one-line ValueError
+    naming the missing shards when some have not finished."""
+    meta_path = shard_meta_path(out_dir)
+    if not meta_path.is_file():
+        raise ValueError(f"{out_dir}: no shards/meta.json (run the shards first)")
+    meta = json.loads(meta_path.read_text())
+    n = int(meta["num_shards"])
+    missing = [k for k in range(n) if not shard_csv_path(out_dir, (k, n)).is_file()]
+    if missing:
+        raise ValueError(f"{out_dir}: shards {missing[:8]} of {n} have not finished")
+    records: list[GraspRecord] = []
+    for k in range(n):
+        records += read_records_csv(shard_csv_path(out_dir, (k, n)))
+    if not records:
+        raise ValueError(f"{out_dir}: the shards hold no grasps")
+    return sort_records(records), meta
+
+
+# ---------------------------------------------------------------------------- targets
+
+
+@dataclasses.dataclass
+class TargetCheck:
+    """One of issue 7's targets: the claim, the two numbers compared, and whether it holds."""
+
+    claim: str
+    value: float
+    bound: float
+    passed: bool
+
+
+ROLES = ("ours", "gc", "no_gp", "pcn_gc", "pcn_dg")
+
+
+def check_targets(summaries: dict[str, MethodSummary], roles: dict[str, str]) -> list[TargetCheck]:
+    """The targets of issue 7 for the methods that are present.
+
+    roles: role -> column name, roles from ``ROLES`` ("ours" is required): ours = S2HGrasp,
+    gc = GraspCVAE, no_gp = DiffuGrasp without Global Perception, pcn_gc / pcn_dg = the
+    two-stage pipelines. A check whose numbers are missing (NaN) fails.
+    """
+    unknown = sorted(set(roles) - set(ROLES))
+    if unknown:
+        raise ValueError(f"unknown roles {unknown}; use {', '.join(ROLES)}")
+    for role, name in roles.items():
+        if name not in summaries:
+            raise ValueError(f"role {role}: no column named {name!r} ({', '.join(summaries)})")
+    if "ours" not in roles:
+        raise ValueError("the targets need the role 'ours'")
+    ours = summaries[roles["ours"]]
+
+    def check(claim: str, value: float, bound: float, less: bool) -> TargetCheck:
+        ok = math.isfinite(value) and math.isfinite(bound)
+        ok = ok and (value <= bound if less else value >= bound)
+        return TargetCheck(claim=claim, value=value, bound=bound, passed=bool(ok))
+
+    out = [check("contact ratio of ours ≥ 98 %", ours.contact_ratio_percent, 98.0, less=False)]
+    if "gc" in roles:
+        gc = summaries[roles["gc"]]
+        out += [
+            check(
+                "penetration volume of ours ≤ 0.5 × GC's",
+                ours.penetration_volume_cm3,
+                0.5 * gc.penetration_volume_cm3,
+                less=True,
+            ),
+            check(
+                "displacement of ours ≤ 0.9 × GC's",
+                ours.displacement_mean_cm,
+                0.9 * gc.displacement_mean_cm,
+                less=True,
+            ),
+            check(
+                "diversity σ²_axis of ours ≥ 1.2 × GC's",
+                ours.diversity_axis_var,
+                1.2 * gc.diversity_axis_var,
+                less=False,
+            ),
+            check(
+                "diversity σ²_angle of ours ≥ 1.2 × GC's",
+                ours.diversity_angle_var,
+                1.2 * gc.diversity_angle_var,
+                less=False,
+            ),
+        ]
+    if "no_gp" in roles:
+        out.append(
+            check(
+                "Global Perception lowers penetration volume ≥ 30 % (ours ≤ 0.7 × no-GP)",
+                ours.penetration_volume_cm3,
+                0.7 * summaries[roles["no_gp"]].penetration_volume_cm3,
+                less=True,
+            )
+        )
+    for role in ("pcn_gc", "pcn_dg"):
+        if role in roles:
+            other = summaries[roles[role]]
+            label = roles[role]
+            out += [
+                check(
+                    f"penetration volume of ours < {label}'s",
+                    ours.penetration_volume_cm3,
+                    other.penetration_volume_cm3,
+                    less=True,
+                ),
+                check(
+                    f"displacement of ours < {label}'s",
+                    ours.displacement_mean_cm,
+                    other.displacement_mean_cm,
+                    less=True,
+                ),
+            ]
+    return out
+
+
+def targets_markdown(checks: Sequence[TargetCheck]) -> str:
+    """A Markdown table of target checks (numbers in the table's units)."""
+    lines = ["| target | ours | bound | holds |", "|---|---|---|---|"]
+    for c in checks:
+        lines.append(
+            f"| {c.claim} | {_cell(c.value, '{:.3f}', 1.0)} | {_cell(c.bound, '{:.3f}', 1.0)} | "
+            f"{'yes' if c.passed else 'NO'} |"
+        )
+    return "\n".join(lines) + "\n"

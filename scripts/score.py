@@ -1,0 +1,62 @@
+"""Score one grasp: a hand mesh file against an object mesh file (DESIGN.md "Metrics").
+
+    python scripts/score.py HAND_MESH OBJECT_MESH [--gravity GX,GY,GZ] [--plane A,B,C,D] --json
+
+Both meshes in one frame, metres, watertight (small holes are repaired by trimesh). With
+``--json`` one JSON object is printed; otherwise one ``name: value`` line per metric.
+Bad input exits with status 2 and a one-line reason on stderr.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+
+def _floats(text: str, count: int, name: str) -> list[float]:
+    try:
+        values = [float(t) for t in text.split(",")]
+    except ValueError:
+        values = []
+    if len(values) != count:
+        raise ValueError(f"--{name} needs {count} comma-separated numbers, got {text!r}")
+    return values
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("hand_mesh", help="closed hand mesh file (.obj, .ply, .stl, ...)")
+    parser.add_argument("object_mesh", help="watertight object mesh file")
+    parser.add_argument("--gravity", help="GX,GY,GZ in m/s² (default -9.8 x plane normal, or -z)")
+    parser.add_argument("--plane", help="table plane A,B,C,D: Ax+By+Cz+D=0, normal up")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    args = parser.parse_args(argv)
+    try:
+        from s2hgrasp.metrics import load_watertight_mesh, score_grasp
+
+        gravity = _floats(args.gravity, 3, "gravity") if args.gravity else None
+        plane = _floats(args.plane, 4, "plane") if args.plane else None
+        hand = load_watertight_mesh(args.hand_mesh, what="hand mesh")
+        obj = load_watertight_mesh(args.object_mesh, what="object mesh")
+        result = score_grasp(
+            hand_vertices=hand.vertices,
+            hand_faces=hand.faces,
+            obj=obj,
+            gravity=gravity,
+            plane=plane,
+        ).to_dict()
+    except (ValueError, TypeError, RuntimeError) as exc:
+        print(f"score.py: error: {exc}", file=sys.stderr)
+        return 2
+    result.pop("fingers_in_contact")  # needs per-vertex finger labels, which a mesh file lacks
+    if args.json:
+        print(json.dumps(result))
+    else:
+        for key, value in result.items():
+            print(f"{key}: {value}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,457 @@
+"""End-to-end evaluation on a tiny built dataset with freshly initialized models.
+
+The dataset: four box meshes in a mesh folder (two categories), flat hands placed by geometry
+on their faces as grasp annotations (the dataset tests' construction), two resting poses ×
+twelve cameras. The checks: every output file exists; the table has every row and the GT and
+method columns; the GT column equals scoring the annotations directly, with the object mesh
+loaded and placed independently; shards merge into the unsharded outputs exactly; the
+``--objects`` mode evaluates a mesh folder without a GT column; the CLI fails with one line.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib.util
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+import trimesh
+
+from s2hgrasp.config import load_config
+from s2hgrasp.data.builder import build_dataset
+from s2hgrasp.data.config import BuildConfig
+from s2hgrasp.data.dataset import S2HGDataset
+from s2hgrasp.engine.checkpoint import TrainState, save_checkpoint
+from s2hgrasp.engine.evaluate import (
+    GT_METHOD,
+    ArchTrainConfig,
+    DatasetScenes,
+    EvalOptions,
+    object_folder_scenes,
+    run_evaluation,
+    shard_batches,
+)
+from s2hgrasp.engine.report import TABLE_ROWS, read_records_csv
+from s2hgrasp.grasps.io import GraspSet, grasp_path, save_grasps
+from s2hgrasp.hand import load_hand
+from s2hgrasp.metrics import score_grasp
+from s2hgrasp.models.baselines import BaselineConfig, GraspCVAEConfig, build_from_config
+from s2hgrasp.models.diffugrasp import DiffuGraspConfig
+from s2hgrasp.models.s2hgrasp_net import GlobalPerceptionConfig, S2HGraspConfig
+from s2hgrasp.models.scene_encoder import SceneEncoderConfig
+from s2hgrasp.objects import load_mesh_folder
+
+REPO = Path(__file__).resolve().parents[2]
+BOXES = {"box/b0": (0.06, 0.08, 0.11), "box/b1": (0.09, 0.06, 0.05),
+         "can/c0": (0.05, 0.05, 0.09), "can/c1": (0.07, 0.05, 0.06)}  # fmt: skip
+
+
+def _place_hands():
+    spec = importlib.util.spec_from_file_location(
+        "data_fixtures", REPO / "tests" / "data" / "data_fixtures.py"
+    )
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module.place_hands
+
+
+@pytest.fixture(scope="module")
+def hand():
+    return load_hand("open")
+
+
+@pytest.fixture(scope="module")
+def mesh_folder(tmp_path_factory) -> Path:
+    root = tmp_path_factory.mktemp("meshes")
+    for oid, extents in BOXES.items():
+        path = root / f"{oid}.obj"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        trimesh.creation.box(extents=extents).export(path)
+    return root
+
+
+@pytest.fixture(scope="module")
+def tiny_root(tmp_path_factory, mesh_folder, hand) -> Path:
+    """A tiny dataset built from the mesh folder (folder object ids, so meshes resolve)."""
+    base = tmp_path_factory.mktemp("tiny")
+    grasps = base / "grasps"
+    place_hands = _place_hands()
+    for obj in load_mesh_folder(mesh_folder):
+        H, _ = place_hands(hand=hand, extents=obj.extents)
+        K = len(H)
+        save_grasps(
+            grasp_path(grasps, obj.object_id),
+            GraspSet(
+                hand=H,
+                hand_model="open",
+                object_id=obj.object_id,
+                category=obj.category,
+                seed=0,
+                penetration_depth_cm=np.zeros(K),
+                penetration_volume_cm3=np.zeros(K),
+                displacement_cm=np.zeros(K),
+                contact=np.ones(K, dtype=bool),
+                fingers_in_contact=np.full(K, 5),
+            ),
+        )
+    cfg = load_config(
+        BuildConfig,
+        None,
+        [
+            f"objects={mesh_folder}",
+            f"grasps={grasps}",
+            f"out={base / 'ds'}",
+            "name=tiny_eval",
+            "settle.poses=2",
+            "cameras.per_ring=4",
+            "cameras.width=320",
+            "cameras.height=240",
+            "cloud.object_points=300",
+            "cloud.table_points=300",
+            "cloud.full_points=256",
+            "splits.view_test_fraction=0.5",
+            "splits.object_test_fraction=0.5",
+        ],
+    )
+    build_dataset(config=cfg, hand=hand, progress=False)
+    return base / "ds"
+
+
+def small_model_config(**changes) -> S2HGraspConfig:
+    cfg = S2HGraspConfig(
+        encoder=SceneEncoderConfig(
+            sa1_samples=64,
+            sa1_neighbors=16,
+            sa1_radius=0.06,
+            sa1_mlp=(32, 32, 64),
+            sa2_samples=32,
+            sa2_neighbors=16,
+            sa2_radius=0.12,
+            sa2_mlp=(64, 64),
+            token_dim=64,
+            transformer_neighbors=8,
+            global_dim=128,
+        ),
+        denoiser=DiffuGraspConfig(dim=64, heads=4, layers=1, ff_dim=128, hand_vertices=32),
+        perception=GlobalPerceptionConfig(num_coarse=64, grid_size=2),
+    )
+    return dataclasses.replace(cfg, **changes)
+
+
+def small_baselines() -> BaselineConfig:
+    return BaselineConfig(
+        graspcvae=GraspCVAEConfig(object_mlp=(32, 64), hand_mlp=(32, 64), hand_vertices=64)
+    )
+
+
+def _checkpoint(folder: Path, *, arch: str, name: str, seed: int = 0) -> Path:
+    torch.manual_seed(seed)
+    cfg = ArchTrainConfig(arch=arch, model=small_model_config(), baseline=small_baselines())
+    cfg.run.name = name
+    model = build_from_config(cfg)
+    path = folder / f"{name}.pt"
+    save_checkpoint(path, config=cfg, model=model, state=TrainState())
+    return path
+
+
+@pytest.fixture(scope="module")
+def checkpoints(tmp_path_factory) -> list[Path]:
+    folder = tmp_path_factory.mktemp("ckpt")
+    return [
+        _checkpoint(folder, arch="graspcvae", name="gc"),
+        _checkpoint(folder, arch="s2hgrasp", name="ours", seed=1),
+    ]
+
+
+OPTIONS = EvalOptions(samples=2, ddim_steps=2, batch_size=2, workers=1, progress=False)
+
+
+@pytest.fixture(scope="module")
+def full_run(tiny_root, checkpoints, tmp_path_factory):
+    scenes = DatasetScenes(root=tiny_root, split="view", max_scenes=4)
+    out = tmp_path_factory.mktemp("eval")
+    run = run_evaluation(
+        checkpoints=checkpoints,
+        scene_set=scenes,
+        out_dir=out,
+        options=OPTIONS,
+        renders=1,
+        roles={"ours": "ours", "gc": "gc"},
+    )
+    return run, out, scenes
+
+
+def test_every_output_is_written(full_run):
+    run, out, scenes = full_run
+    names = ("grasps.csv", "summary.json", "table.md", "per_category.md", "tradeoff.png")
+    for name in (*names, "targets.md"):
+        assert (out / name).is_file(), name
+    records = read_records_csv(out / "grasps.csv")
+    n = len(scenes)
+    assert len(records) == n * (1 + 2 * OPTIONS.samples)  # GT once, K per method
+    assert [r.method for r in records[:n]] == [GT_METHOD] * n
+    assert {r.method for r in records} == {GT_METHOD, "gc", "ours"}
+    renders = sorted(p.name for p in (out / "renders").glob("*.png"))
+    assert len(renders) == 3 * 2  # best + worst per method
+    for r in records:
+        assert r.penetration_depth_cm is not None and r.displacement_cm is not None
+        assert r.contact is not None and r.table_penetration_cm is not None
+
+
+def test_table_has_every_row_and_column(full_run):
+    _, out, _ = full_run
+    lines = (out / "table.md").read_text().splitlines()
+    header = next(line for line in lines if line.startswith("| |"))
+    assert [c.strip() for c in header.strip("|").split("|")][2:] == [GT_METHOD, "gc", "ours"]
+    body = [line for line in lines if line.startswith("| ") and not line.startswith("| |")]
+    assert [line.split("|")[2].strip() for line in body] == [row[1] for row in TABLE_ROWS]
+    for line in body:
+        assert len(line.strip("|").split("|")) == 2 + 3
+    summary = json.loads((out / "summary.json").read_text())
+    assert list(summary["methods"]) == [GT_METHOD, "gc", "ours"]
+    cats = summary["per_category"]
+    assert set(cats) <= {"box", "can"} and cats
+    per_cat = (out / "per_category.md").read_text()
+    assert "### Volume (cm³)" in per_cat
+    assert all(f"| {c} |" in per_cat for c in cats)
+
+
+def test_gt_column_equals_scoring_annotations_directly(full_run, tiny_root, mesh_folder, hand):
+    """Score every test annotation with score_grasp, meshes loaded independently."""
+    _, out, scenes = full_run
+    meshes = {o.object_id: o for o in load_mesh_folder(mesh_folder)}
+    ds = S2HGDataset(root=tiny_root, split="view", subset="test")
+    depth, vol, disp, contact = [], [], [], []
+    for item in scenes.items:
+        s = ds[item]
+        v = hand.forward_vector(s.hand[None].float()).vertices[0].double().numpy()
+        m = score_grasp(
+            hand_vertices=v,
+            hand_faces=hand.faces.numpy(),
+            obj=meshes[s.object_id],
+            plane=s.table_plane.numpy(),
+            object_pose=s.object_pose.numpy().astype(np.float64),
+        )
+        depth.append(m.penetration_depth_cm)
+        vol.append(m.penetration_volume_cm3)
+        disp.append(m.displacement_cm)
+        contact.append(m.contact)
+    gt = json.loads((out / "summary.json").read_text())["methods"][GT_METHOD]
+    assert gt["num_grasps"] == len(scenes.items)
+    assert gt["penetration_depth_cm"] == pytest.approx(np.mean(depth), abs=1e-6)
+    assert gt["penetration_volume_cm3"] == pytest.approx(np.mean(vol), abs=1e-6)
+    assert gt["displacement_mean_cm"] == pytest.approx(np.mean(disp), abs=1e-4)
+    assert gt["displacement_std_cm"] == pytest.approx(np.std(disp), abs=1e-4)
+    assert gt["contact_ratio_percent"] == pytest.approx(100 * np.mean(contact))
+    # The fabricated annotations sit >= 4 mm off the box: never inside it.
+    assert gt["penetration_depth_cm"] == 0.0 and gt["penetration_volume_cm3"] == 0.0
+
+
+def test_shards_merge_into_the_unsharded_run(full_run, checkpoints, tiny_root, tmp_path):
+    _, out, _ = full_run
+    scenes = DatasetScenes(root=tiny_root, split="view", max_scenes=4)
+    runs = [
+        run_evaluation(
+            checkpoints=checkpoints,
+            scene_set=scenes,
+            out_dir=tmp_path,
+            options=dataclasses.replace(OPTIONS, shard=(k, 2)),
+            renders=0,
+        )
+        for k in (1, 0)
+    ]
+    assert runs[0].report is None and runs[1].report is not None  # the last shard merged
+    assert (tmp_path / "grasps.csv").read_text() == (out / "grasps.csv").read_text()
+    a = json.loads((tmp_path / "summary.json").read_text())["methods"]
+    b = json.loads((out / "summary.json").read_text())["methods"]
+    assert a == b
+
+
+def test_shard_batches_partition_the_scenes():
+    for n in (1, 2, 3, 5):
+        got = sorted(
+            i
+            for k in range(n)
+            for r in shard_batches(num_scenes=11, batch_size=3, shard=(k, n))
+            for i in r
+        )
+        assert got == list(range(11))
+
+
+def test_objects_mode_has_no_gt_column(checkpoints, mesh_folder, tmp_path):
+    build = load_config(
+        BuildConfig,
+        None,
+        ["cameras.per_ring=4", "cameras.width=320", "cameras.height=240",
+         "cloud.object_points=300", "cloud.table_points=300"],
+    )  # fmt: skip
+    scenes = object_folder_scenes(folder=mesh_folder, poses=1, views=1, build=build)
+    assert len(scenes) == len(BOXES)
+    run = run_evaluation(
+        checkpoints=checkpoints[:1],
+        scene_set=scenes,
+        out_dir=tmp_path,
+        options=dataclasses.replace(OPTIONS, samples=1, metrics=("penetration_depth", "contact")),
+        renders=0,
+    )
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert list(summary["methods"]) == ["gc"]
+    assert summary["methods"]["gc"]["num_grasps"] == len(BOXES)
+    assert summary["methods"]["gc"]["displacement_mean_cm"] is None  # not computed
+    header = next(
+        line for line in (tmp_path / "table.md").read_text().splitlines() if line.startswith("| |")
+    )
+    assert GT_METHOD not in header
+    assert {r.category for r in run.records} == {"box", "can"}
+    # The scene is rebuilt identically when asked for again (renders, shards).
+    a, b = scenes.scene(2), scenes.scene(2)
+    assert np.array_equal(a.points, b.points) and a.object_id == "can/c0"
+
+
+def test_cli_bad_input_is_one_line(tmp_path):
+    missing = tmp_path / "none.pt"
+    proc = subprocess.run(
+        [sys.executable, str(REPO / "scripts" / "eval.py"), "--checkpoint", str(missing),
+         "--split", "view"],
+        capture_output=True,
+        text=True,
+    )  # fmt: skip
+    assert proc.returncode == 2
+    assert proc.stderr.strip().count("\n") == 0
+    assert "does not exist" in proc.stderr
+
+
+def _fit_config(*, arch: str, root: Path, out: Path, name: str) -> ArchTrainConfig:
+    cfg = ArchTrainConfig(arch=arch, model=small_model_config(), baseline=small_baselines())
+    cfg.data.root = root
+    cfg.data.batch_size = 4
+    cfg.schedule.max_steps = 2
+    cfg.run.out_dir = out
+    cfg.run.name = name
+    cfg.run.progress = False
+    cfg.run.val_every_epochs = 0
+    return cfg
+
+
+def test_baselines_train_with_the_engine_and_evaluate(tiny_root, tmp_path):
+    """PCN, then PCN + GC initialised from it, trained by ``fit``; the two-stage checkpoint is
+    rebuilt from the file alone and evaluated; GC also runs the training validator."""
+    from s2hgrasp.data.dataset import collate_samples
+    from s2hgrasp.engine.checkpoint import load_matching_weights, read_checkpoint
+    from s2hgrasp.engine.distributed import DistEnv
+    from s2hgrasp.engine.evaluate import load_generator
+    from s2hgrasp.engine.quick_metrics import QuickGraspMetrics
+    from s2hgrasp.engine.train import fit
+    from s2hgrasp.models.baselines import init_weights_for
+
+    train_set = S2HGDataset(root=tiny_root, split="view", subset="train")
+    pcn_cfg = _fit_config(arch="pcn", root=tiny_root, out=tmp_path, name="pcn")
+    pcn = build_from_config(pcn_cfg)
+    res = fit(cfg=pcn_cfg, model=pcn, train_set=train_set, collate_fn=collate_samples)
+    assert res.state.step == 2
+
+    cfg = _fit_config(arch="pcn_gc", root=tiny_root, out=tmp_path, name="pcn_gc")
+    model = build_from_config(cfg)
+    weights, prefixes = init_weights_for("pcn_gc", read_checkpoint(res.last_checkpoint).model)
+    load_matching_weights(model, weights, prefixes=prefixes)
+    pcn_weights = {k: v.clone() for k, v in model.pcn.state_dict().items()}
+    res2 = fit(cfg=cfg, model=model, train_set=train_set, collate_fn=collate_samples)
+    loaded, loaded_cfg = load_generator(res2.last_checkpoint)
+    assert loaded_cfg.arch == "pcn_gc"
+    for k, v in loaded.pcn.state_dict().items():
+        assert torch.equal(v, pcn_weights[k]), k  # stage 1 stayed frozen through training
+    with pytest.raises(ValueError, match="generates no grasps"):
+        load_generator(res.last_checkpoint)
+
+    scenes = DatasetScenes(root=tiny_root, split="view", max_scenes=2)
+    run = run_evaluation(
+        checkpoints=[res2.last_checkpoint],
+        scene_set=scenes,
+        out_dir=tmp_path / "eval",
+        options=dataclasses.replace(OPTIONS, samples=1, metrics=("penetration_depth", "contact")),
+        renders=0,
+    )
+    assert {r.method for r in run.records} == {GT_METHOD, "pcn_gc"}
+
+    gc_cfg = _fit_config(arch="graspcvae", root=tiny_root, out=tmp_path, name="gc")
+    gc = build_from_config(gc_cfg)
+    fit(cfg=gc_cfg, model=gc, train_set=train_set, collate_fn=collate_samples)
+    val = S2HGDataset(root=tiny_root, split="view", subset="test")
+    numbers = QuickGraspMetrics(val, num_scenes=2, ddim_steps=2)(gc.eval(), DistEnv())
+    assert set(numbers) == {"contact_pct", "penetration_depth_cm", "table_penetration_cm"}
+
+
+BASELINE_CONFIGS = {
+    "gc_view.yaml": ("graspcvae", "view"),
+    "gc_object.yaml": ("graspcvae", "object"),
+    "dg_no_gp_view.yaml": ("s2hgrasp", "view"),
+    "dg_no_hand_encoder_view.yaml": ("s2hgrasp", "view"),
+    "pcn_object.yaml": ("pcn", "object"),
+    "pcn_gc_object.yaml": ("pcn_gc", "object"),
+    "pcn_dg_object.yaml": ("pcn_dg", "object"),
+}
+
+
+@pytest.mark.parametrize("name", sorted(BASELINE_CONFIGS))
+def test_baseline_configs_load_and_build(name, hand):
+    cfg = load_config(ArchTrainConfig, REPO / "configs" / name)
+    arch, split = BASELINE_CONFIGS[name]
+    assert (cfg.arch, cfg.data.split) == (arch, split)
+    assert cfg.run.name == name.removesuffix(".yaml")
+    if name.startswith("dg_no_gp") or arch == "pcn_dg":
+        assert not cfg.model.use_global_perception
+    if name.startswith("dg_no_hand"):
+        assert not cfg.model.use_hand_encoder and cfg.model.use_global_perception
+    if arch in ("pcn_gc", "pcn_dg"):
+        assert str(cfg.init_from) == "runs/pcn_object/ckpt_last.pt"
+    model = build_from_config(cfg, hand=hand)
+    assert getattr(model, "generates_grasps", True) == (arch != "pcn")
+
+
+def _summary(method: str, *, vol: float, disp: float, contact: float, axis: float, angle: float):
+    from s2hgrasp.engine.report import MethodSummary
+
+    nan = float("nan")
+    return MethodSummary(
+        method=method,
+        num_grasps=10,
+        num_scenes=10,
+        penetration_depth_cm=nan,
+        penetration_volume_cm3=vol,
+        intersection_volume_cm3=nan,
+        displacement_mean_cm=disp,
+        displacement_std_cm=nan,
+        contact_ratio_percent=contact,
+        table_penetration_cm=nan,
+        diversity_axis_var=axis,
+        diversity_angle_var=angle,
+    )
+
+
+def test_target_checks_follow_the_issue():
+    from s2hgrasp.engine.report import check_targets, targets_markdown
+
+    s = {
+        "Ours": _summary("Ours", vol=5.0, disp=2.8, contact=99.0, axis=0.012, angle=0.05),
+        "GC": _summary("GC", vol=10.0, disp=3.0, contact=98.0, axis=0.010, angle=0.03),
+        "DG": _summary("DG", vol=7.0, disp=3.1, contact=98.0, axis=0.010, angle=0.03),
+        "PCN+GC": _summary("PCN+GC", vol=4.0, disp=6.0, contact=85.0, axis=0.01, angle=0.03),
+    }
+    checks = check_targets(s, {"ours": "Ours", "gc": "GC", "no_gp": "DG", "pcn_gc": "PCN+GC"})
+    got = {c.claim: c.passed for c in checks}
+    assert got["contact ratio of ours ≥ 98 %"]
+    assert got["penetration volume of ours ≤ 0.5 × GC's"]  # 5.0 <= 5.0
+    assert not got["displacement of ours ≤ 0.9 × GC's"]  # 2.8 > 2.7
+    assert got["diversity σ²_axis of ours ≥ 1.2 × GC's"]
+    assert got["diversity σ²_angle of ours ≥ 1.2 × GC's"]
+    assert not got["Global Perception lowers penetration volume ≥ 30 % (ours ≤ 0.7 × no-GP)"]
+    assert not got["penetration volume of ours < PCN+GC's"]
+    assert got["displacement of ours < PCN+GC's"]
+    assert targets_markdown(checks).count("\n") == len(checks) + 2
+    with pytest.raises(ValueError, match="no column"):
+        check_targets(s, {"ours": "S2HGrasp"})
