@@ -10,7 +10,7 @@ data:
   batch_size: 16
   val_batch_size: 32
   num_workers: 0
-  max_train_samples: 2400
+  max_train_samples: null  # all View-train samples of `small`
   max_val_samples: 256
 model:
   encoder:
@@ -31,12 +31,12 @@ model:
 optim:
   lr: 5.0e-4
 schedule:
-  epochs: 8  # 8 x 150 steps of 16; not yet timed against the 30-minute budget
-  milestones: [5, 7]
+  epochs: 12  # ~183 steps of 16 per epoch at ~1.4 steps/s on 2 cores: ~27 min with validation
+  milestones: [8, 11]
 run:
   name: small_cpu
   device: cpu
-  val_every_epochs: 4
+  val_every_epochs: 3
   val_metric_scenes: 32
   val_ddim_steps: 20
   keep_every_epochs: 4

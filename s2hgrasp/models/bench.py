@@ -1,0 +1,273 @@
+"""Model benchmark (``scripts/bench_model.py``): encoder, training step and sampling speed.
+
+Also holds, for comparison only, a re-implementation of the common pure-PyTorch PointNet++ SSG
+stack in the style of yanx27/Pointnet_Pointnet2_pytorch (our code, same algorithms): FPS with
+masked assignment on (B, N) distances, a ball query that marks out-of-radius indices with N and
+*sorts* the (B, S, N) index tensor, advanced-indexing gathers, and Conv2d + BatchNorm2d shared
+MLPs on (B, C, k, S) tensors. Its classification stack (SA 512/0.2/32 [64, 64, 128], SA
+128/0.4/64 [128, 128, 256], group-all [256, 512, 1024]) is timed against the same stack built
+from our ops (``s2hgrasp.models.pointnet2``) and against our scene encoder.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Callable
+
+import torch
+from torch import nn
+
+from s2hgrasp.models.pointnet2 import SetAbstraction, mlp_layers
+from s2hgrasp.models.s2hgrasp_net import S2HGraspConfig, S2HGraspNet
+from s2hgrasp.models.scene_encoder import SceneEncoder, SceneEncoderConfig
+from s2hgrasp.models.synthetic import make_synthetic_batch
+
+__all__ = ["BenchRow", "run_benchmark", "format_table"]
+
+# -- the reference (yanx27-style) ops --------------------------------------------------------
+
+
+def _ref_square_distance(src: torch.Tensor, dst: torch.Tensor) -> torch.Tensor:
+    d = -2 * torch.matmul(src, dst.permute(0, 2, 1))
+    d += torch.sum(src**2, -1).unsqueeze(-1)
+    d += torch.sum(dst**2, -1).unsqueeze(1)
+    return d
+
+
+def _ref_index_points(points: torch.Tensor, idx: torch.Tensor) -> torch.Tensor:
+    B = points.shape[0]
+    shape = [B] + [1] * (idx.dim() - 1)
+    repeat = [1] + list(idx.shape[1:])
+    batch = torch.arange(B, device=points.device).view(shape).repeat(repeat)
+    return points[batch, idx, :]
+
+
+def _ref_fps(xyz: torch.Tensor, npoint: int) -> torch.Tensor:
+    B, N, _ = xyz.shape
+    centroids = torch.zeros(B, npoint, dtype=torch.long, device=xyz.device)
+    distance = torch.ones(B, N, device=xyz.device) * 1e10
+    farthest = torch.zeros(B, dtype=torch.long, device=xyz.device)
+    batch = torch.arange(B, dtype=torch.long, device=xyz.device)
+    for i in range(npoint):
+        centroids[:, i] = farthest
+        centroid = xyz[batch, farthest, :].view(B, 1, 3)
+        dist = torch.sum((xyz - centroid) ** 2, -1)
+        mask = dist < distance
+        distance[mask] = dist[mask]
+        farthest = torch.max(distance, -1)[1]
+    return centroids
+
+
+def _ref_ball_query(
+    radius: float, nsample: int, xyz: torch.Tensor, new_xyz: torch.Tensor
+) -> torch.Tensor:
+    B, N, _ = xyz.shape
+    S = new_xyz.shape[1]
+    group_idx = torch.arange(N, dtype=torch.long, device=xyz.device).view(1, 1, N).repeat([B, S, 1])
+    sqrdists = _ref_square_distance(new_xyz, xyz)
+    group_idx[sqrdists > radius**2] = N
+    group_idx = group_idx.sort(dim=-1)[0][:, :, :nsample]
+    group_first = group_idx[:, :, 0].view(B, S, 1).repeat([1, 1, nsample])
+    mask = group_idx == N
+    group_idx[mask] = group_first[mask]
+    return group_idx
+
+
+class _RefSetAbstraction(nn.Module):
+    def __init__(
+        self, npoint: int | None, radius: float, nsample: int, in_channel: int, mlp: list[int]
+    ) -> None:
+        super().__init__()
+        self.npoint, self.radius, self.nsample = npoint, radius, nsample
+        self.convs = nn.ModuleList()
+        self.bns = nn.ModuleList()
+        last = in_channel
+        for out in mlp:
+            self.convs.append(nn.Conv2d(last, out, 1))
+            self.bns.append(nn.BatchNorm2d(out))
+            last = out
+
+    def forward(
+        self, xyz: torch.Tensor, points: torch.Tensor | None
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """xyz: (B, N, 3); points: (B, N, C) or None -> new_xyz (B, S, 3), feats (B, S, C')."""
+        if self.npoint is None:  # group all
+            new_xyz = xyz.mean(1, keepdim=True)
+            grouped = xyz.unsqueeze(1) - new_xyz.unsqueeze(2)
+            if points is not None:
+                grouped = torch.cat([grouped, points.unsqueeze(1)], dim=-1)
+        else:
+            new_xyz = _ref_index_points(xyz, _ref_fps(xyz, self.npoint))
+            idx = _ref_ball_query(self.radius, self.nsample, xyz, new_xyz)
+            grouped = _ref_index_points(xyz, idx) - new_xyz.unsqueeze(2)
+            if points is not None:
+                grouped = torch.cat([grouped, _ref_index_points(points, idx)], dim=-1)
+        x = grouped.permute(0, 3, 2, 1)  # (B, C, k, S)
+        for conv, bn in zip(self.convs, self.bns, strict=True):
+            x = torch.relu(bn(conv(x)))
+        return new_xyz, torch.max(x, 2)[0].transpose(1, 2)
+
+
+class ReferenceSSG(nn.Module):
+    """yanx27-style PointNet++ SSG classification stack (benchmark reference only)."""
+
+    def __init__(self, radii: tuple[float, float] = (0.04, 0.08)) -> None:
+        super().__init__()
+        self.sa1 = _RefSetAbstraction(512, radii[0], 32, 3, [64, 64, 128])
+        self.sa2 = _RefSetAbstraction(128, radii[1], 64, 128 + 3, [128, 128, 256])
+        self.sa3 = _RefSetAbstraction(None, 0.0, 0, 256 + 3, [256, 512, 1024])
+
+    def forward(self, xyz: torch.Tensor) -> torch.Tensor:
+        l1_xyz, l1 = self.sa1(xyz, None)
+        l2_xyz, l2 = self.sa2(l1_xyz, l1)
+        return self.sa3(l2_xyz, l2)[1][:, 0]  # (B, 1024)
+
+
+class FastSSG(nn.Module):
+    """The same SSG stack (widths, samples, neighbours) from our ops."""
+
+    def __init__(self, radii: tuple[float, float] = (0.04, 0.08)) -> None:
+        super().__init__()
+        self.sa1 = SetAbstraction(
+            num_samples=512, radius=radii[0], num_neighbors=32, in_channels=0, mlp=(64, 64, 128)
+        )
+        self.sa2 = SetAbstraction(
+            num_samples=128, radius=radii[1], num_neighbors=64, in_channels=128, mlp=(128, 128, 256)
+        )
+        self.sa3 = mlp_layers((256 + 3, 256, 512, 1024))
+
+    def forward(self, xyz: torch.Tensor) -> torch.Tensor:
+        l1 = self.sa1(xyz, None)
+        l2 = self.sa2(l1.xyz, l1.features)
+        B, S, C = l2.features.shape
+        x = torch.cat([l2.xyz - l2.xyz.mean(1, keepdim=True), l2.features], dim=-1)
+        return self.sa3(x.reshape(B * S, C + 3)).view(B, S, -1).max(dim=1).values
+
+
+# -- timing --------------------------------------------------------------------------------
+
+
+@dataclasses.dataclass
+class BenchRow:
+    """One line of the table: what, on which device, seconds per call, and a rate."""
+
+    name: str
+    device: str
+    seconds: float
+    rate: float
+    unit: str
+
+
+def _sync(device: torch.device) -> None:
+    if device.type == "cuda":
+        torch.cuda.synchronize(device)
+
+
+def _time(fn: Callable[[], object], device: torch.device, repeats: int, warmup: int = 1) -> float:
+    """Best (minimum) seconds of ``fn`` over ``repeats`` calls after ``warmup`` calls: on a
+    shared machine the minimum is the least disturbed estimate (as ``timeit`` recommends)."""
+    for _ in range(warmup):
+        fn()
+    _sync(device)
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        _sync(device)
+        times.append(time.perf_counter() - t0)
+    return min(times)
+
+
+def _fwd_bwd(net: nn.Module, x: torch.Tensor) -> Callable[[], None]:
+    def step() -> None:
+        out = net(x)
+        feat = out.global_feature if hasattr(out, "global_feature") else out
+        loss = feat.square().mean()
+        if hasattr(out, "tokens"):
+            loss = loss + out.tokens.square().mean()
+        loss.backward()
+        net.zero_grad(set_to_none=True)
+
+    return step
+
+
+def run_benchmark(
+    *,
+    device: torch.device,
+    hand: nn.Module,
+    batch_size: int = 32,
+    num_points: int = 2000,
+    repeats: int = 3,
+    include_reference: bool = True,
+    sample_steps: tuple[int, ...] = (10, 50, 100),
+    sample_grasps: tuple[int, ...] = (1, 16),
+    parts: tuple[str, ...] = ("encoders", "train", "sample"),
+    report: Callable[[BenchRow], None] | None = None,
+) -> list[BenchRow]:
+    """Time the encoders (fwd+bwd), a full training step and DDIM sampling on ``device``.
+
+    parts: which of "encoders", "train", "sample" to run; report: called with each row as soon
+    as it is measured (progress on slow machines).
+    """
+    torch.manual_seed(0)
+    dev = str(device)
+    rows: list[BenchRow] = []
+
+    def add(row: BenchRow) -> None:
+        rows.append(row)
+        if report is not None:
+            report(row)
+
+    batch = make_synthetic_batch(batch_size=batch_size, num_points=num_points, device=device)
+    pts = batch["points"] - batch["points"].mean(1, keepdim=True)
+    encoders: list[tuple[str, nn.Module]] = []
+    if "encoders" in parts:
+        if include_reference:
+            encoders.append(("encoder fwd+bwd: yanx27-style SSG (reference)", ReferenceSSG()))
+        encoders.append(("encoder fwd+bwd: same SSG stack, our ops", FastSSG()))
+        encoders.append(
+            ("encoder fwd+bwd: S2HGrasp scene encoder", SceneEncoder(SceneEncoderConfig()))
+        )
+    unit = f"samples/s (B={batch_size}, N={num_points})"
+    for name, net in encoders:
+        net.to(device).train()
+        s = _time(_fwd_bwd(net, pts), device, repeats)
+        add(BenchRow(name, dev, s, batch_size / s, unit))
+
+    model = S2HGraspNet(S2HGraspConfig(), hand.to(device)).to(device)
+    if "train" in parts:
+        opt = torch.optim.Adam(model.parameters(), lr=1e-4)
+
+        def train_step() -> None:
+            losses = model(batch)
+            opt.zero_grad(set_to_none=True)
+            losses.total.backward()
+            opt.step()
+
+        s = _time(train_step, device, repeats)
+        name = "full training step (fwd+bwd+Adam)"
+        add(BenchRow(name, dev, s, batch_size / s, f"samples/s (B={batch_size})"))
+
+    model.eval()
+    one = batch["points"][:1]
+    for k in sample_grasps if "sample" in parts else ():
+        for steps in sample_steps:
+            s = _time(
+                lambda k=k, steps=steps: model.sample(one, num_grasps=k, steps=steps),
+                device,
+                repeats,
+            )
+            name = f"sample {k} grasp(s) of 1 scene, {steps} DDIM steps"
+            add(BenchRow(name, dev, s, k / s, "grasps/s"))
+    return rows
+
+
+def format_table(rows: list[BenchRow]) -> str:
+    """Plain-text table of the rows."""
+    w = max(len(r.name) for r in rows)
+    lines = [f"{'benchmark':<{w}}  {'device':<6}  {'s/call':>8}  {'rate':>8}  unit"]
+    lines.append("-" * len(lines[0]) + "-" * 24)
+    for r in rows:
+        lines.append(f"{r.name:<{w}}  {r.device:<6}  {r.seconds:>8.3f}  {r.rate:>8.2f}  {r.unit}")
+    return "\n".join(lines)

@@ -1,0 +1,102 @@
+"""Fixtures for the model tests: a tiny stand-in hand layer, a synthetic batch, a small config.
+
+The stand-in has the hand layer's interface (``forward_vector(H) -> .vertices / .joints``,
+``faces``, ``contact_vertex_ids``) over an ellipsoid "hand" of 162 vertices, so the model
+tests run in seconds and do not depend on the open hand asset. Its vertices depend on all four
+parameter groups: β scales the template, θ curls the "fingers" (vertices beyond 5 cm along x
+bend towards −y), R rotates about the wrist at the origin, T translates.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import pytest
+import torch
+import trimesh
+from torch import nn
+
+from s2hgrasp.hand.lbs import axis_angle_to_matrix
+from s2hgrasp.models.diffugrasp import DiffuGraspConfig
+from s2hgrasp.models.s2hgrasp_net import GlobalPerceptionConfig, S2HGraspConfig
+from s2hgrasp.models.scene_encoder import SceneEncoderConfig
+from s2hgrasp.models.synthetic import make_synthetic_batch
+
+
+@dataclasses.dataclass
+class StandInOutput:
+    vertices: torch.Tensor
+    joints: torch.Tensor
+
+
+class StandInHand(nn.Module):
+    def __init__(self) -> None:
+        super().__init__()
+        sphere = trimesh.creation.icosphere(subdivisions=2)
+        v = torch.as_tensor(sphere.vertices, dtype=torch.float32)
+        template = v * torch.tensor([0.09, 0.02, 0.045]) + torch.tensor([0.08, 0.0, 0.0])
+        self.register_buffer("template", template, persistent=False)
+        self.register_buffer(
+            "faces", torch.as_tensor(sphere.faces, dtype=torch.long), persistent=False
+        )
+        self.register_buffer(
+            "contact_vertex_ids", torch.nonzero(template[:, 1] < 0)[:, 0], persistent=False
+        )
+
+    def forward_vector(self, H: torch.Tensor) -> StandInOutput:
+        betas, pose, orient, transl = H[:, :10], H[:, 10:55], H[:, 55:58], H[:, 58:61]
+        v = self.template * (1 + 0.03 * betas[:, :1, None])  # (B, V, 3)
+        curl = pose.view(-1, 15, 3)[:, :, 2].mean(-1)  # (B,)
+        reach = torch.relu(self.template[:, 0] - 0.05) ** 2  # (V,)
+        v = v + torch.stack(
+            [torch.zeros_like(v[..., 0]), -curl[:, None] * reach * 20, torch.zeros_like(v[..., 0])],
+            dim=-1,
+        )
+        R = axis_angle_to_matrix(orient)  # (B, 3, 3)
+        v = v @ R.transpose(1, 2) + transl[:, None]
+        return StandInOutput(vertices=v, joints=v[:, :21])
+
+
+@pytest.fixture(scope="session")
+def stand_in_hand() -> StandInHand:
+    return StandInHand()
+
+
+def small_config(**changes: object) -> S2HGraspConfig:
+    """A narrow network for fast tests (same structure as the default)."""
+    cfg = S2HGraspConfig(
+        num_categories=5,
+        encoder=SceneEncoderConfig(
+            sa1_samples=64,
+            sa1_neighbors=16,
+            sa1_radius=0.06,
+            sa1_mlp=(32, 32, 64),
+            sa2_samples=32,
+            sa2_neighbors=16,
+            sa2_radius=0.12,
+            sa2_mlp=(64, 64),
+            token_dim=64,
+            transformer_neighbors=8,
+            global_dim=128,
+        ),
+        denoiser=DiffuGraspConfig(dim=64, heads=4, layers=2, ff_dim=128, hand_vertices=32),
+        perception=GlobalPerceptionConfig(num_coarse=64, grid_size=2),
+    )
+    return dataclasses.replace(cfg, **changes)
+
+
+@pytest.fixture(scope="session")
+def make_small_config():
+    """The ``small_config`` factory, as a fixture (the tests folder is not a package)."""
+    return small_config
+
+
+@pytest.fixture()
+def small_batch() -> dict[str, torch.Tensor]:
+    return make_synthetic_batch(
+        batch_size=4,
+        num_points=256,
+        num_full=256,
+        num_categories=5,
+        generator=torch.Generator().manual_seed(1),
+    )
