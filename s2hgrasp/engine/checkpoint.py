@@ -165,6 +165,32 @@ def read_checkpoint(path: str | Path) -> Checkpoint:
     )
 
 
+def export_checkpoint(src: str | Path, dst: str | Path, *, half: bool = False) -> Path:
+    """Write a model-only copy of a checkpoint (to ship or share): the config, the weights, the
+    train state and last metrics; no optimizer, scheduler, RNG or log state, so it cannot resume
+    training but loads with :func:`load_checkpoint` like any other. half: store floating-point
+    weights as float16 (restored to float32 on load by ``load_state_dict``)."""
+    ckpt = read_checkpoint(src)
+    weights = {
+        k: (v.half() if half and v.is_floating_point() else v) for k, v in ckpt.model.items()
+    }
+    payload = {
+        "format": CHECKPOINT_FORMAT,
+        "config": ckpt.config,
+        "model": weights,
+        "optimizer": None,
+        "scheduler": None,
+        "state": dataclasses.asdict(ckpt.state),
+        "rng": [],
+        "metrics": dict(ckpt.metrics),
+        "accumulators": [],
+        "torch_version": str(torch.__version__),
+    }
+    with atomic_path(dst) as tmp:
+        torch.save(payload, tmp)
+    return Path(dst)
+
+
 def _default_build_model(cfg: Any) -> nn.Module:
     from s2hgrasp.models.baselines import build_from_config
 

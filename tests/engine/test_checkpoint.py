@@ -11,6 +11,7 @@ from s2hgrasp.config import ConfigError
 from s2hgrasp.engine.checkpoint import (
     TrainState,
     capture_rng,
+    export_checkpoint,
     load_checkpoint,
     load_matching_weights,
     read_checkpoint,
@@ -183,3 +184,42 @@ def test_resume_equals_straight_run(tmp_path, tiny_train_set, tiny_val_set, spli
     assert strip == [
         {k: v for k, v in r.items() if k not in ("time_s", "samples_per_s")} for r in log_c
     ]
+
+
+def test_export_keeps_the_model_and_drops_training_state(tmp_path):
+    cfg = tiny_config(tmp_path, model={"hidden": 12})
+    model = build_tiny(cfg)
+    opt = build_optimizer(cfg.optim, model.parameters())
+    model(
+        {
+            "points": torch.randn(2, 5, 3),
+            "hand": torch.randn(2, 61),
+            "category": torch.tensor([0, 1]),
+        }
+    ).total.backward()
+    opt.step()
+    full = tmp_path / "full.pt"
+    save_checkpoint(
+        full,
+        config=cfg,
+        model=model,
+        state=TrainState(epoch=3),
+        optimizer=opt,
+        rng=[capture_rng()],
+        metrics={"contact_pct": 91.0},
+    )
+    small = export_checkpoint(full, tmp_path / "ship.pt")
+    ck = read_checkpoint(small)
+    assert ck.optimizer is None and ck.rng == [] and ck.state.epoch == 3
+    assert ck.metrics == {"contact_pct": 91.0}
+    assert small.stat().st_size < full.stat().st_size
+    loaded = load_checkpoint(small, config_cls=TinyTrainConfig, build_model=build_tiny)
+    for k, v in model.state_dict().items():
+        assert torch.equal(loaded.model.state_dict()[k], v)
+    half = load_checkpoint(
+        export_checkpoint(full, tmp_path / "h.pt", half=True),
+        config_cls=TinyTrainConfig,
+        build_model=build_tiny,
+    )
+    for k, v in model.state_dict().items():
+        assert torch.allclose(half.model.state_dict()[k], v, rtol=1e-3, atol=1e-4)
