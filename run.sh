@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # One entry point for a fresh machine: installs what is missing, then runs a job.
-#   ./run.sh demo          the main job on embedded defaults
+#   ./run.sh demo          the main job: grasps for the shipped example cloud (sample.py)
+#   ./run.sh hand          renders of the open hand in several poses
 #   ./run.sh test          the test suite (what CI runs)
 #   ./run.sh python ...    any command inside the project's environment
 # The environment is a virtualenv in .venv, rebuilt when pyproject.toml changes.
@@ -37,7 +38,9 @@ export PATH="$PWD/$VENV/bin:$PATH"
 export MPLBACKEND=Agg
 cmd=${1:-demo}; shift || true
 case "$cmd" in
-  demo) exec python scripts/render_hand.py --out outputs/hand "$@" ;;
+  demo) exec python scripts/sample.py --input data/examples/duck_on_table.ply \
+         --out outputs/demo --overwrite "$@" ;;
+  hand) exec python scripts/render_hand.py --out outputs/hand "$@" ;;
   test) exec python -m pytest -m "not slow and not gpu" "$@" ;;
   python) exec python "$@" ;;
   *) exec "$cmd" "$@" ;;

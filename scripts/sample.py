@@ -21,7 +21,9 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--input", required=True, help="point cloud or depth image file")
     parser.add_argument("--out", required=True, help="output folder (created)")
-    parser.add_argument("--checkpoint", help="trained S2HGrasp checkpoint (.pt)")
+    parser.add_argument(
+        "--checkpoint", help="trained checkpoint (.pt; default: the shipped small model)"
+    )
     parser.add_argument("--num", type=int, help="grasps to sample (default 8)")
     parser.add_argument("--intrinsics", help="fx,fy,cx,cy in pixels, or a JSON file")
     parser.add_argument("--units", choices=("m", "mm"), help="unit of the input (default m)")
@@ -57,6 +59,9 @@ def main(argv: list[str] | None = None) -> int:
         f"object {s.object_points} points, table {s.table_points_near_object} points "
         f"-> {len(done.scene.points)}; {len(done.grasps.hand)} grasps in {done.out_dir}"
     )
+    if done.png is not None:
+        print(f"picture: {done.png}")
+    print(f"viewer:  {done.html}")
     return 0
 
 

@@ -24,12 +24,12 @@ from s2hgrasp.engine.config import TrainConfig
 from s2hgrasp.models.diffugrasp import DiffuGraspConfig
 from s2hgrasp.models.s2hgrasp_net import GlobalPerceptionConfig, S2HGraspConfig, build_model
 from s2hgrasp.models.scene_encoder import SceneEncoderConfig
+from s2hgrasp.pretrained import SHIPPED_CHECKPOINT
 
 REPO = Path(__file__).parents[1]
 EXAMPLE = REPO / "data" / "examples" / "duck_on_table.ply"
 DEPTH = REPO / "data" / "examples" / "duck_on_table_depth.png"
 INTRINSICS = REPO / "data" / "examples" / "duck_on_table_intrinsics.json"
-SHIPPED_CHECKPOINT = REPO / "checkpoints" / "s2hgrasp_open_hand.pt"  # issue 8: not shipped yet
 STEPS = ("--steps", "4")
 
 
@@ -231,7 +231,13 @@ def test_existing_output_folder_needs_overwrite(tmp_path, checkpoint, script, ca
     assert _leftovers(tmp_path) == []
 
 
-def test_missing_checkpoint_and_bad_override_are_one_line_errors(tmp_path, script, capsys):
+def test_missing_checkpoint_and_bad_override_are_one_line_errors(
+    tmp_path, script, capsys, monkeypatch
+):
+    import s2hgrasp.pretrained
+
+    # Without --checkpoint the shipped model is used; pretend it is absent.
+    monkeypatch.setattr(s2hgrasp.pretrained, "SHIPPED_CHECKPOINT", tmp_path / "absent.pt")
     out = tmp_path / "run"
     assert script.main(["--input", str(EXAMPLE), "--out", str(out)]) == 2
     assert "pass --checkpoint" in capsys.readouterr().err

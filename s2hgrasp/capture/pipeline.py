@@ -266,7 +266,13 @@ def sample_capture(
     scene = prepare_scene(capture.points, units=capture.units, config=config.preprocess)
     if model is None:
         if checkpoint is None:
-            raise InputError("no model: pass --checkpoint CKPT (no checkpoint is shipped yet)")
+            from s2hgrasp.pretrained import SHIPPED_CHECKPOINT
+
+            if not SHIPPED_CHECKPOINT.is_file():
+                raise InputError(
+                    f"no model: pass --checkpoint CKPT ({SHIPPED_CHECKPOINT} is missing)"
+                )
+            checkpoint = SHIPPED_CHECKPOINT
         model = load_sampling_model(checkpoint, device=config.device)
     grasps = generate_grasps(
         scene.points, model, num=config.num, steps=config.steps, eta=config.eta, seed=config.seed
