@@ -6,6 +6,11 @@
 SPEC is a procedural spec ("procedural:CATS:SEEDS") or a mesh folder. One file per object,
 <out>/<object_id>.npz; a rerun skips finished objects. --shard K/N (0 <= K < N) takes the
 objects whose index % N == K.
+
+--table-poses DATA_CONFIG synthesizes with the table of each resting pose the dataset builder
+will use for that data config (its seed and settle section): --per-pose grasps per pose
+(default: --per-object spread over the poses, rounded up), no hand vertex within the config's
+table_clearance (or --table-clearance, metres) of the table; files get a pose_index array.
 """
 
 from __future__ import annotations
@@ -14,8 +19,10 @@ import argparse
 import sys
 
 from s2hgrasp.config import ConfigError, load_config
+from s2hgrasp.data.config import BuildConfig
 from s2hgrasp.grasps.pipeline import parse_shard, run_synthesis
 from s2hgrasp.grasps.synthesize import SynthConfig
+from s2hgrasp.grasps.table_poses import TablePoseSettings, default_per_pose
 from s2hgrasp.objects import iter_objects
 
 
@@ -27,11 +34,25 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--config", default="configs/grasps/default.yaml")
     parser.add_argument("--shard", default="0/1", help="K/N: objects K, K+N, ... (0-based)")
     parser.add_argument("--no-progress", action="store_true")
+    parser.add_argument("--table-poses", help="data config: synthesize with its resting poses")
+    parser.add_argument("--per-pose", type=int, help="with --table-poses: grasps per pose")
+    parser.add_argument("--table-clearance", type=float, help="with --table-poses: metres")
     parser.add_argument("overrides", nargs="*", help="config overrides key=value")
     args = parser.parse_args(argv)
     try:
         cfg = load_config(SynthConfig, args.config, args.overrides)
         shard = parse_shard(args.shard)
+        table = None
+        if args.table_poses is not None:
+            build = load_config(BuildConfig, args.table_poses)
+            per_pose = args.per_pose or default_per_pose(
+                per_object=args.per_object, poses=build.settle.poses
+            )
+            table = TablePoseSettings.from_build(
+                build=build, per_pose=per_pose, clearance=args.table_clearance
+            )
+        elif args.per_pose is not None or args.table_clearance is not None:
+            raise ValueError("--per-pose and --table-clearance need --table-poses")
         objects = list(iter_objects(args.objects))
         summary = run_synthesis(
             objects=objects,
@@ -40,6 +61,7 @@ def main(argv: list[str] | None = None) -> int:
             cfg=cfg,
             shard=shard,
             progress=not args.no_progress,
+            table_poses=table,
         )
     except (ConfigError, ValueError, OSError) as exc:
         print(f"error: {exc}", file=sys.stderr)

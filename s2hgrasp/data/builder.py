@@ -52,7 +52,7 @@ from s2hgrasp.scenes.raycast import (
     SceneRaycaster,
     backproject,
 )
-from s2hgrasp.scenes.settle import settle_object
+from s2hgrasp.scenes.settle import RestingPose, settle_object
 from s2hgrasp.sharding import Shard
 
 __all__ = [
@@ -62,6 +62,7 @@ __all__ = [
     "finalize_dataset",
     "parse_shard",
     "sample_cloud",
+    "scene_resting_pose",
     "unit_fingerprint",
 ]
 
@@ -225,15 +226,20 @@ def _camera_hands(*, hand_object: np.ndarray, object_pose: np.ndarray, hand) -> 
     return out.numpy().astype(np.float32)
 
 
+def scene_resting_pose(*, obj, pose_id: int, config: BuildConfig) -> RestingPose:
+    """The resting pose of scene (obj, pose_id): the seeded drop every build of it uses."""
+    rng = np.random.default_rng([config.seed, _stable_int(obj.object_id), pose_id, _STREAM_SETTLE])
+    return settle_object(
+        vertices=obj.vertices, faces=obj.faces, rng=rng, settings=config.settle.settings()
+    )
+
+
 def build_scene(
     *, obj, object_index: int, pose_id: int, config: BuildConfig, inputs: _ObjectInputs | str, hand
 ) -> SceneUnit:
     """Settle, annotate, render and sample one scene (one object in one resting pose)."""
     oid = _stable_int(obj.object_id)
-    rng = np.random.default_rng([config.seed, oid, pose_id, _STREAM_SETTLE])
-    pose = settle_object(
-        vertices=obj.vertices, faces=obj.faces, rng=rng, settings=config.settle.settings()
-    )
+    pose = scene_resting_pose(obj=obj, pose_id=pose_id, config=config)
     intr = config.cameras.intrinsics()
     n_points = config.cloud.object_points + config.cloud.table_points
     unit = SceneUnit(

@@ -8,6 +8,9 @@ same folder is refused, so one folder never mixes settings. Sharding: ``--shard 
 the project's one convention, s2hgrasp.sharding) takes the objects whose index in the object
 list's fixed order satisfies index % N == K.
 The summary counts only the work of this run.
+With ``table_poses`` (``table_poses.py``), each object is synthesized with the table of each of
+the dataset builder's resting poses, and its file also holds a ``pose_index`` per grasp; those
+settings are recorded in ``<out>/table_poses.yaml`` and checked on resume like the config.
 """
 
 from __future__ import annotations
@@ -17,7 +20,7 @@ import time
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import yaml
 from tqdm import tqdm
@@ -26,6 +29,9 @@ from s2hgrasp.config import config_to_dict, save_config
 from s2hgrasp.grasps.io import grasp_path, save_grasps
 from s2hgrasp.grasps.synthesize import GraspScorer, GraspSynthesizer, SynthConfig
 from s2hgrasp.sharding import Shard
+
+if TYPE_CHECKING:
+    from s2hgrasp.grasps.table_poses import TablePoseSettings
 
 CONFIG_NAME = "synth_config.yaml"
 
@@ -85,18 +91,37 @@ def run_synthesis(
     cfg: SynthConfig,
     shard: tuple[int, int] = (0, 1),
     progress: bool = True,
+    table_poses: TablePoseSettings | None = None,
 ) -> RunSummary:
     """Synthesize ``per_object`` grasps for each object of the shard that has no file yet.
 
     objects: ObjectMesh instances in a stable order (``iter_objects`` sorts them).
+    table_poses: when given, synthesize ``table_poses.per_pose`` grasps with the table of each
+    of the builder's resting poses instead (``table_poses.py``; ``per_object`` is then unused),
+    and write each file with its ``pose_index``. The settings are recorded in the folder.
     """
+    from s2hgrasp.grasps.table_poses import (
+        check_table_settings,
+        object_table_poses,
+        save_table_grasps,
+        synthesize_table_grasps,
+    )
     from s2hgrasp.hand import load_hand
 
     if per_object < 1:
         raise ValueError(f"--per-object must be at least 1, got {per_object}")
+    if table_poses is not None:
+        table_poses.validate()
+        if cfg.table != "none":
+            raise ValueError(
+                f"table={cfg.table!r} with table poses: each pose brings its own table, "
+                "use table=none"
+            )
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     _check_config(out_dir, cfg)
+    if table_poses is not None:
+        check_table_settings(out_dir, table_poses)
     objs = shard_items(list(objects), shard=shard)
     todo = [o for o in objs if not grasp_path(out_dir, o.object_id).is_file()]
     start = time.perf_counter()
@@ -115,8 +140,19 @@ def run_synthesis(
         )
         bar = tqdm(todo, desc="synthesizing", unit="object", disable=not progress, file=sys.stderr)
         for obj in bar:
-            result = synth.synthesize_object(obj=obj, per_object=per_object, scorer=scorer)
-            save_grasps(grasp_path(out_dir, obj.object_id), result.grasps)
+            path = grasp_path(out_dir, obj.object_id)
+            if table_poses is None:
+                result = synth.synthesize_object(obj=obj, per_object=per_object, scorer=scorer)
+                save_grasps(path, result.grasps)
+            else:
+                result = synthesize_table_grasps(
+                    synth=synth,
+                    obj=obj,
+                    poses=object_table_poses(obj=obj, settings=table_poses),
+                    per_pose=table_poses.per_pose,
+                    clearance=table_poses.clearance + table_poses.margin,
+                )
+                save_table_grasps(path, result.grasps, result.pose_index)
             summary.done += 1
             summary.attempted += result.attempted
             summary.kept += len(result.grasps)

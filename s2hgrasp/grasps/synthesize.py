@@ -309,12 +309,18 @@ class GraspSynthesizer:
         dev = self.device
         B = batch_size or cfg.batch_size
         field = field.to(dev)
+        # Starts are drawn in a frame whose +z is the table normal (approach directions on the
+        # cap above the table), then moved rigidly back into the object frame.
+        up = np.eye(3) if plane is None else up_frame(normal=plane[:3].detach().cpu().numpy())
+        tilted = not np.array_equal(up, np.eye(3))
+        up_t = torch.as_tensor(up, dtype=torch.float32)
+        surface = field.surface_points.cpu()
         init = initial_grasps(
             batch_size=B,
             frame=self.frame,
             limits=self.hand.joint_limits,
             wrist=self.hand.rest_joints(torch.zeros(1, 10, device=dev))[0, 0].detach().cpu(),
-            surface_points=field.surface_points.cpu(),
+            surface_points=surface @ up_t.T if tilted else surface,
             generator=generator,
             zone_names=self.zone_names,
             precision_fraction=cfg.precision_fraction,
@@ -323,6 +329,12 @@ class GraspSynthesizer:
             pose_noise=cfg.pose_noise,
             table_min_up=cfg.table_min_up if plane is not None else None,
         )
+        if tilted:
+            # x_obj = Uᵀ x_up, so R = Uᵀ R_up and T = Uᵀ (J0 + T_up) − J0 (rotation about J0(β)).
+            j0 = self.hand.rest_joints(init.betas.to(dev))[:, 0].detach().cpu()
+            init.rotation = up_t.T @ init.rotation
+            init.transl = (j0 + init.transl) @ up_t - j0
+            init.approach = init.approach @ up_t
         pick = torch.randperm(len(field.surface_points), generator=generator)[: cfg.object_points]
         object_points = field.surface_points[pick.to(dev)]
         betas = init.betas.to(dev).requires_grad_()
@@ -419,15 +431,25 @@ class GraspSynthesizer:
             return self.hand.forward_vector(H.to(self.device)).vertices.double().cpu().numpy()
 
     def synthesize_object(
-        self, *, obj: object, per_object: int, scorer: GraspScorer
+        self,
+        *,
+        obj: object,
+        per_object: int,
+        scorer: GraspScorer,
+        table: np.ndarray | None = None,
+        seed_name: str | None = None,
     ) -> ObjectResult:
         """Optimize rounds of candidates on ``obj`` until ``per_object`` grasps pass the filter.
 
         obj: an ObjectMesh (vertices (V, 3), faces, object_id, category).
+        table: (4,) an explicit table plane n·x + d = 0 in the object frame (n up) used by the
+        starts, the energy and the filter instead of ``cfg.table``; None: ``cfg.table``.
+        seed_name: the name the random stream is seeded from (default the object id), so that
+        several runs on one object (one per table pose) draw independent candidates.
         """
         cfg = self.cfg
         start = time.perf_counter()
-        seed = object_seed(object_id=obj.object_id, seed=cfg.seed)
+        seed = object_seed(object_id=seed_name or obj.object_id, seed=cfg.seed)
         generator = torch.Generator().manual_seed(seed)
         field = object_field_from_mesh(
             vertices=np.asarray(obj.vertices),
@@ -437,7 +459,11 @@ class GraspSynthesizer:
             surface_samples=cfg.surface_samples,
             seed=seed % (2**32),
         )
-        plane = table_plane(vertices=np.asarray(obj.vertices), mode=cfg.table)
+        plane = (
+            table_plane(vertices=np.asarray(obj.vertices), mode=cfg.table)
+            if table is None
+            else np.asarray(table, dtype=np.float64).reshape(4)
+        )
         plane_t = (
             None if plane is None else torch.as_tensor(plane, dtype=torch.float32).to(self.device)
         )
@@ -563,6 +589,22 @@ def table_plane(*, vertices: np.ndarray, mode: str) -> np.ndarray | None:
     if mode == "bottom":
         return np.array([0.0, 0.0, 1.0, -float(np.min(vertices[:, 2]))])
     raise ValueError(f"table mode must be none or bottom, got {mode!r}")
+
+
+def up_frame(*, normal: np.ndarray) -> np.ndarray:
+    """(3, 3) rotation U with U @ normal = +z (rows: two unit tangents, then the unit normal).
+
+    normal: (3,) non-zero. U is exactly the identity when the normal is +z, so the table mode
+    "bottom" draws the same starts as before this frame existed.
+    """
+    n = np.asarray(normal, dtype=np.float64).reshape(3)
+    n = n / np.linalg.norm(n)
+    if np.array_equal(n, np.array([0.0, 0.0, 1.0])):
+        return np.eye(3)
+    ref = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    e1 = np.cross(ref, n)
+    e1 /= np.linalg.norm(e1)
+    return np.stack([e1, np.cross(n, e1), n])
 
 
 def grasp_set_from_metrics(
