@@ -21,9 +21,8 @@ from PIL import Image
 from s2hgrasp.capture.pipeline import SampleConfig, sample_capture
 from s2hgrasp.engine.checkpoint import TrainState, save_checkpoint
 from s2hgrasp.engine.config import TrainConfig
-from s2hgrasp.models.diffugrasp import DiffuGraspConfig
-from s2hgrasp.models.s2hgrasp_net import GlobalPerceptionConfig, S2HGraspConfig, build_model
-from s2hgrasp.models.scene_encoder import SceneEncoderConfig
+from s2hgrasp.models.s2hgrasp_net import S2HGraspConfig, build_model
+from s2hgrasp.models.synthetic import tiny_model_config
 from s2hgrasp.pretrained import SHIPPED_CHECKPOINT
 
 REPO = Path(__file__).parents[1]
@@ -34,15 +33,7 @@ STEPS = ("--steps", "4")
 
 
 def _small_model_config() -> S2HGraspConfig:
-    return S2HGraspConfig(
-        encoder=SceneEncoderConfig(
-            sa1_samples=64, sa1_neighbors=16, sa1_radius=0.06, sa1_mlp=(32, 32, 64),
-            sa2_samples=32, sa2_neighbors=16, sa2_radius=0.12, sa2_mlp=(64, 64),
-            token_dim=64, transformer_neighbors=8, global_dim=128,
-        ),
-        denoiser=DiffuGraspConfig(dim=64, heads=4, layers=2, ff_dim=128, hand_vertices=32),
-        perception=GlobalPerceptionConfig(num_coarse=64, grid_size=2),
-    )  # fmt: skip
+    return tiny_model_config()
 
 
 @pytest.fixture(scope="module")

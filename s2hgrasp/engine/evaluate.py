@@ -759,27 +759,20 @@ def run_evaluation(
         "num_shards": options.shard[1],
         "roles": roles or {},
     }
-    k, n = options.shard
-    if n == 1:
-        files = report.write_report(
-            out_dir=out_dir,
-            records=records,
-            meta=meta,
-            title=title,
-            scene_set=scene_set,
-            hands=hands,
-            renders=renders,
-            roles=roles,
-        )
-        return EvalRun(records=records, shard_csv=None, report=files, methods=meta["methods"])
-    shard_csv = report.write_records_csv(report.shard_csv_path(out_dir, options.shard), records)
-    from s2hgrasp.io import atomic_write_text
+    shard_csv = None
+    if options.shard[1] > 1:
+        shard_csv = report.write_records_csv(report.shard_csv_path(out_dir, options.shard), records)
+        from s2hgrasp.io import atomic_write_text
 
-    atomic_write_text(report.shard_meta_path(out_dir), json_dumps(meta))
-    try:
-        merged, meta = report.merge_shards(out_dir)
-    except ValueError:
-        return EvalRun(records=records, shard_csv=shard_csv, report=None, methods=meta["methods"])
+        atomic_write_text(report.shard_meta_path(out_dir), json_dumps(meta))
+        try:
+            merged, meta = report.merge_shards(out_dir)
+        except ValueError:  # other shards still missing: the last one to finish merges
+            return EvalRun(
+                records=records, shard_csv=shard_csv, report=None, methods=meta["methods"]
+            )
+    else:
+        merged = records
     files = report.write_report(
         out_dir=out_dir,
         records=merged,

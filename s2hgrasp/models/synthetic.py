@@ -18,8 +18,11 @@ import math
 import torch
 
 from s2hgrasp.hand.lbs import axis_angle_to_matrix, matrix_to_axis_angle
+from s2hgrasp.models.diffugrasp import DiffuGraspConfig
+from s2hgrasp.models.s2hgrasp_net import GlobalPerceptionConfig, S2HGraspConfig
+from s2hgrasp.models.scene_encoder import SceneEncoderConfig
 
-__all__ = ["make_synthetic_batch"]
+__all__ = ["make_synthetic_batch", "tiny_model_config"]
 
 
 def _look_at(eye: torch.Tensor, target: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -152,3 +155,34 @@ def _dtype_of(module: torch.nn.Module) -> torch.dtype:
         if t.is_floating_point():
             return t.dtype
     return torch.float32
+
+
+def tiny_model_config(
+    *, denoiser_layers: int = 2, num_categories: int | None = None
+) -> S2HGraspConfig:
+    """A narrow S2HGrasp config with the default structure, for fast tests (seconds on a CPU).
+
+    num_categories: GCP classes (None: the library default).
+    """
+    cfg = S2HGraspConfig(
+        encoder=SceneEncoderConfig(
+            sa1_samples=64,
+            sa1_neighbors=16,
+            sa1_radius=0.06,
+            sa1_mlp=(32, 32, 64),
+            sa2_samples=32,
+            sa2_neighbors=16,
+            sa2_radius=0.12,
+            sa2_mlp=(64, 64),
+            token_dim=64,
+            transformer_neighbors=8,
+            global_dim=128,
+        ),
+        denoiser=DiffuGraspConfig(
+            dim=64, heads=4, layers=denoiser_layers, ff_dim=128, hand_vertices=32
+        ),
+        perception=GlobalPerceptionConfig(num_coarse=64, grid_size=2),
+    )
+    if num_categories is not None:
+        cfg.num_categories = num_categories
+    return cfg

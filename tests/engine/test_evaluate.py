@@ -41,9 +41,8 @@ from s2hgrasp.grasps.io import GraspSet, grasp_path, save_grasps
 from s2hgrasp.hand import load_hand
 from s2hgrasp.metrics import score_grasp
 from s2hgrasp.models.baselines import BaselineConfig, GraspCVAEConfig, build_from_config
-from s2hgrasp.models.diffugrasp import DiffuGraspConfig
-from s2hgrasp.models.s2hgrasp_net import GlobalPerceptionConfig, S2HGraspConfig
-from s2hgrasp.models.scene_encoder import SceneEncoderConfig
+from s2hgrasp.models.s2hgrasp_net import S2HGraspConfig
+from s2hgrasp.models.synthetic import tiny_model_config
 from s2hgrasp.objects import load_mesh_folder
 
 REPO = Path(__file__).resolve().parents[2]
@@ -123,24 +122,7 @@ def tiny_root(tmp_path_factory, mesh_folder, hand) -> Path:
 
 
 def small_model_config(**changes) -> S2HGraspConfig:
-    cfg = S2HGraspConfig(
-        encoder=SceneEncoderConfig(
-            sa1_samples=64,
-            sa1_neighbors=16,
-            sa1_radius=0.06,
-            sa1_mlp=(32, 32, 64),
-            sa2_samples=32,
-            sa2_neighbors=16,
-            sa2_radius=0.12,
-            sa2_mlp=(64, 64),
-            token_dim=64,
-            transformer_neighbors=8,
-            global_dim=128,
-        ),
-        denoiser=DiffuGraspConfig(dim=64, heads=4, layers=1, ff_dim=128, hand_vertices=32),
-        perception=GlobalPerceptionConfig(num_coarse=64, grid_size=2),
-    )
-    return dataclasses.replace(cfg, **changes)
+    return dataclasses.replace(tiny_model_config(denoiser_layers=1), **changes)
 
 
 def small_baselines() -> BaselineConfig:

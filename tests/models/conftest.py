@@ -17,10 +17,8 @@ import trimesh
 from torch import nn
 
 from s2hgrasp.hand.lbs import axis_angle_to_matrix
-from s2hgrasp.models.diffugrasp import DiffuGraspConfig
-from s2hgrasp.models.s2hgrasp_net import GlobalPerceptionConfig, S2HGraspConfig
-from s2hgrasp.models.scene_encoder import SceneEncoderConfig
-from s2hgrasp.models.synthetic import make_synthetic_batch
+from s2hgrasp.models.s2hgrasp_net import S2HGraspConfig
+from s2hgrasp.models.synthetic import make_synthetic_batch, tiny_model_config
 
 
 @dataclasses.dataclass
@@ -64,25 +62,7 @@ def stand_in_hand() -> StandInHand:
 
 def small_config(**changes: object) -> S2HGraspConfig:
     """A narrow network for fast tests (same structure as the default)."""
-    cfg = S2HGraspConfig(
-        num_categories=5,
-        encoder=SceneEncoderConfig(
-            sa1_samples=64,
-            sa1_neighbors=16,
-            sa1_radius=0.06,
-            sa1_mlp=(32, 32, 64),
-            sa2_samples=32,
-            sa2_neighbors=16,
-            sa2_radius=0.12,
-            sa2_mlp=(64, 64),
-            token_dim=64,
-            transformer_neighbors=8,
-            global_dim=128,
-        ),
-        denoiser=DiffuGraspConfig(dim=64, heads=4, layers=2, ff_dim=128, hand_vertices=32),
-        perception=GlobalPerceptionConfig(num_coarse=64, grid_size=2),
-    )
-    return dataclasses.replace(cfg, **changes)
+    return dataclasses.replace(tiny_model_config(num_categories=5), **changes)
 
 
 @pytest.fixture(scope="session")
