@@ -1,12 +1,18 @@
 # S2HGrasp on the `small` dataset (configs/data/small.yaml: 24 categories x 3 objects x 4 poses
-# x 36 views), View-S2HGD split, sized for 2 CPU cores: a narrower encoder and denoiser,
-# batch 16, no GSP pre-training stage, quick validation on 32 test scenes.
+# x 36 views, table-aware grasps), View-S2HGD split, sized for 2 CPU cores: a narrower encoder
+# and denoiser, batch 16, no GSP pre-training stage, 3 epochs, one quick validation at the end.
+# The "ours / View" row of the small CPU benchmark (configs/small/ holds the other rows):
 #   python scripts/build_dataset.py --config configs/data/small.yaml
 #   python scripts/train.py --config configs/small_cpu.yaml
+#
+# λ_pe is the paper's 15 times 10^4. The paper's L_penetr is a mean squared distance; in metres
+# a 1 cm penetration gives 1e-4 m², so with λ_pe = 15 the term was 1e-5 of the total loss in our
+# first run (runs/small_cpu of session 1: penetration depth 1.60 cm against the ground truth's
+# 0.06). Scaling by 10^4 is the same as measuring L_penetr in cm² with the paper's weight.
 _base_: s2hgrasp_view.yaml
 init_from: null
 data:
-  root: data/built/small
+  root: data/built/small_table
   batch_size: 16
   val_batch_size: 32
   num_workers: 0
@@ -28,17 +34,19 @@ model:
     hand_vertices: 32
   perception:
     num_coarse: 128
+  loss:
+    penetration: 1.5e+5
 optim:
   lr: 5.0e-4
 schedule:
-  epochs: 12  # ~183 steps of 16 per epoch at ~1.4 steps/s on 2 cores: ~27 min with validation
-  milestones: [8, 11]
+  epochs: 3  # 383 steps of 16 per epoch at ~0.9 steps/s on one core: ~22 min
+  milestones: [2]
 run:
   name: small_cpu
   device: cpu
   val_every_epochs: 3
   val_metric_scenes: 32
   val_ddim_steps: 20
-  keep_every_epochs: 4
+  keep_every_epochs: 0
   ckpt_every_steps: 50
   log_every_steps: 10

@@ -61,8 +61,11 @@ __all__ = [
     "build_dataset",
     "finalize_dataset",
     "parse_shard",
+    "render_view",
     "sample_cloud",
+    "scene_camera_rig",
     "scene_resting_pose",
+    "table_plane_in_camera",
     "unit_fingerprint",
 ]
 
@@ -234,11 +237,53 @@ def scene_resting_pose(*, obj, pose_id: int, config: BuildConfig) -> RestingPose
     )
 
 
+def scene_camera_rig(*, world_vertices: np.ndarray, config: BuildConfig):
+    """The camera rings of a scene, aimed at the centre of the object's world bounding box."""
+    target = 0.5 * (world_vertices.min(axis=0) + world_vertices.max(axis=0))
+    return camera_rings(
+        target=target,
+        heights=config.cameras.heights,
+        per_ring=config.cameras.per_ring,
+        radius=config.cameras.radius,
+    )
+
+
+def render_view(
+    *,
+    caster: SceneRaycaster,
+    object_id: str,
+    pose_id: int,
+    view_id: int,
+    extrinsic: np.ndarray,
+    config: BuildConfig,
+) -> ViewCloud:
+    """Render camera ``view_id`` of scene (object_id, pose_id) and sample its cloud, with the
+    seeded noise stream the builder uses, so any caller gets the builder's exact cloud."""
+    rng = np.random.default_rng(
+        [config.seed, _stable_int(object_id), pose_id, _STREAM_VIEW, view_id]
+    )
+    intr = config.cameras.intrinsics()
+    render = caster.render(
+        intrinsics=intr,
+        extrinsic=extrinsic,
+        depth_noise_std=config.cameras.depth_noise_std,
+        rng=rng,
+    )
+    return sample_cloud(render=render, intrinsics=intr, cloud=config.cloud, rng=rng)
+
+
+def table_plane_in_camera(extrinsics: np.ndarray) -> np.ndarray:
+    """extrinsics (..., 4, 4) world -> camera -> the table plane z = 0 in each camera frame,
+    (..., 4) = [n, d] with n the table's up normal and n·x + d = 0 on the table."""
+    normal = extrinsics[..., :3, 2]  # R_wc @ (0, 0, 1)
+    d = -np.sum(normal * extrinsics[..., :3, 3], axis=-1, keepdims=True)
+    return np.concatenate([normal, d], axis=-1)
+
+
 def build_scene(
     *, obj, object_index: int, pose_id: int, config: BuildConfig, inputs: _ObjectInputs | str, hand
 ) -> SceneUnit:
     """Settle, annotate, render and sample one scene (one object in one resting pose)."""
-    oid = _stable_int(obj.object_id)
     pose = scene_resting_pose(obj=obj, pose_id=pose_id, config=config)
     intr = config.cameras.intrinsics()
     n_points = config.cloud.object_points + config.cloud.table_points
@@ -292,13 +337,7 @@ def build_scene(
     unit.hand_object = inputs.grasps[choice.index].astype(np.float32)
 
     world_verts = obj.vertices @ pose.rotation.T + pose.translation
-    target = 0.5 * (world_verts.min(axis=0) + world_verts.max(axis=0))
-    rig = camera_rings(
-        target=target,
-        heights=config.cameras.heights,
-        per_ring=config.cameras.per_ring,
-        radius=config.cameras.radius,
-    )
+    rig = scene_camera_rig(world_vertices=world_verts, config=config)
     caster = SceneRaycaster(
         object_vertices=world_verts,
         object_faces=obj.faces,
@@ -307,14 +346,14 @@ def build_scene(
     )
     kept, clouds, dropped = [], [], {}
     for view_id, extrinsic in enumerate(rig.extrinsics):
-        vrng = np.random.default_rng([config.seed, oid, pose_id, _STREAM_VIEW, view_id])
-        render = caster.render(
-            intrinsics=intr,
+        view = render_view(
+            caster=caster,
+            object_id=obj.object_id,
+            pose_id=pose_id,
+            view_id=view_id,
             extrinsic=extrinsic,
-            depth_noise_std=config.cameras.depth_noise_std,
-            rng=vrng,
+            config=config,
         )
-        view = sample_cloud(render=render, intrinsics=intr, cloud=config.cloud, rng=vrng)
         if view.drop_reason:
             dropped[view.drop_reason] = dropped.get(view.drop_reason, 0) + 1
             continue
@@ -325,10 +364,7 @@ def build_scene(
         return unit
     extr = rig.extrinsics[kept]  # (v, 4, 4) world → camera
     obj_pose = extr @ pose.matrix  # (v, 4, 4) object → camera
-    normal = extr[:, :3, 2]  # R_wc @ (0, 0, 1): the table's up normal in each camera frame
-    plane = np.concatenate(
-        [normal, -np.sum(normal * extr[:, :3, 3], axis=1, keepdims=True)], axis=1
-    )
+    plane = table_plane_in_camera(extr)
     unit.view_ids = np.asarray(kept, dtype=np.int32)
     unit.points = np.stack([c.points for c in clouds])
     unit.point_labels = np.stack([c.labels for c in clouds])

@@ -294,26 +294,16 @@ class ObjectFolderScenes:
         return len(self.objects) * self.poses * len(self.view_ids)
 
     def _pose(self, obj_index: int, pose_id: int) -> Any:
-        from s2hgrasp.data.builder import _STREAM_SETTLE, _stable_int
-        from s2hgrasp.scenes.settle import settle_object
+        from s2hgrasp.data.builder import scene_resting_pose
 
         key = (obj_index, pose_id)
         if key not in self._settled:
             obj = self.objects[obj_index]
-            rng = np.random.default_rng(
-                [self.build.seed, _stable_int(obj.object_id), pose_id, _STREAM_SETTLE]
-            )
-            self._settled[key] = settle_object(
-                vertices=obj.vertices,
-                faces=obj.faces,
-                rng=rng,
-                settings=self.build.settle.settings(),
-            )
+            self._settled[key] = scene_resting_pose(obj=obj, pose_id=pose_id, config=self.build)
         return self._settled[key]
 
     def scene(self, i: int) -> EvalScene | None:
-        from s2hgrasp.data.builder import _STREAM_VIEW, _stable_int, sample_cloud
-        from s2hgrasp.scenes.cameras import camera_rings
+        from s2hgrasp.data.builder import render_view, scene_camera_rig, table_plane_in_camera
         from s2hgrasp.scenes.raycast import SceneRaycaster
 
         if not 0 <= i < len(self):
@@ -326,35 +316,24 @@ class ObjectFolderScenes:
         pose = self._pose(obj_index, pose_id)
         cfg = self.build
         world = obj.vertices @ pose.rotation.T + pose.translation
-        target = 0.5 * (world.min(axis=0) + world.max(axis=0))
-        rig = camera_rings(
-            target=target,
-            heights=cfg.cameras.heights,
-            per_ring=cfg.cameras.per_ring,
-            radius=cfg.cameras.radius,
-        )
-        extrinsic = rig.extrinsics[view_id]
+        extrinsic = scene_camera_rig(world_vertices=world, config=cfg).extrinsics[view_id]
         caster = SceneRaycaster(
             object_vertices=world,
             object_faces=obj.faces,
             table_size=cfg.table_size,
             nthreads=cfg.raycast_threads,
         )
-        intr = cfg.cameras.intrinsics()
-        rng = np.random.default_rng(
-            [cfg.seed, _stable_int(obj.object_id), pose_id, _STREAM_VIEW, view_id]
-        )
-        render = caster.render(
-            intrinsics=intr,
+        view = render_view(
+            caster=caster,
+            object_id=obj.object_id,
+            pose_id=pose_id,
+            view_id=view_id,
             extrinsic=extrinsic,
-            depth_noise_std=cfg.cameras.depth_noise_std,
-            rng=rng,
+            config=cfg,
         )
-        view = sample_cloud(render=render, intrinsics=intr, cloud=cfg.cloud, rng=rng)
         if view.drop_reason:
             return None
-        normal = extrinsic[:3, 2]  # the table's up normal (world z) in the camera frame
-        plane = np.concatenate([normal, [-float(normal @ extrinsic[:3, 3])]])
+        plane = table_plane_in_camera(extrinsic)
         return EvalScene(
             scene=i,
             points=view.points,

@@ -34,7 +34,7 @@ def test_paper_configs_hold_the_papers_settings():
 
 def test_small_cpu_config_loads():
     cfg = load_config(TrainConfig, CONFIGS / "small_cpu.yaml")
-    assert cfg.data.root == Path("data/built/small") and cfg.init_from is None
+    assert cfg.data.root == Path("data/built/small_table") and cfg.init_from is None
     assert cfg.run.device == "cpu" and cfg.model.denoiser.dim < 256
 
 
@@ -62,11 +62,16 @@ def _train_cli(*args):
     )
 
 
-def test_cli_fails_with_one_line():
+def test_cli_fails_with_one_line(tmp_path):
     bad = _train_cli("--config", str(CONFIGS / "small_cpu.yaml"), "optim.lrr=1")
     assert bad.returncode == 2
     assert bad.stderr.count("\n") == 1 and "unknown config key optim.lrr" in bad.stderr
-    missing = _train_cli("--config", str(CONFIGS / "small_cpu.yaml"), "data.root=/nonexistent")
+    missing = _train_cli(
+        "--config",
+        str(CONFIGS / "small_cpu.yaml"),
+        "data.root=/nonexistent",
+        f"run.out_dir={tmp_path}",  # not runs/, which may hold a small_cpu run
+    )
     assert missing.returncode == 2 and missing.stderr.count("\n") == 1
     assert "not a built dataset" in missing.stderr
 

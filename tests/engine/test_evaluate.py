@@ -295,6 +295,26 @@ def test_objects_mode_has_no_gt_column(checkpoints, mesh_folder, tmp_path):
     assert np.array_equal(a.points, b.points) and a.object_id == "can/c0"
 
 
+def test_objects_mode_rebuilds_the_builders_clouds(tiny_root, mesh_folder):
+    """With the dataset's own build config, a mesh-folder scene is the very cloud the builder
+    stored for that (object, pose, view): same resting pose, cameras and noise streams."""
+    build = load_config(BuildConfig, tiny_root / "build_config.yaml")
+    scenes = object_folder_scenes(
+        folder=mesh_folder, poses=build.settle.poses, views=build.cameras.views, build=build
+    )
+    stored = S2HGDataset(root=tiny_root)
+    by_key = {(s.object_id, s.pose_id, s.view_id): s for s in (scenes.scene(i) for i in
+              range(len(scenes))) if s is not None}  # fmt: skip
+    checked = 0
+    for i in range(0, len(stored), max(1, len(stored) // 6)):
+        sample = stored[i]
+        scene = by_key[(sample.object_id, sample.pose_id, sample.view_id)]
+        assert np.allclose(scene.points, sample.points.numpy(), atol=1e-6)
+        assert np.array_equal(scene.point_labels, sample.point_labels.numpy())
+        checked += 1
+    assert checked >= 5
+
+
 def test_cli_bad_input_is_one_line(tmp_path):
     missing = tmp_path / "none.pt"
     proc = subprocess.run(
