@@ -144,35 +144,60 @@ def _write_obj(path: Path, vertices: np.ndarray, faces: np.ndarray) -> None:
 
 
 def _render_png(path: Path, *, scene: PreparedScene, grasps: GraspResult) -> None:
-    """The hands over the object and the table around it, seen from the sensor's side."""
+    """One tile per grasp (up to 8): the hand with the object and the table around it, seen
+    from 75° around the table normal from the sensor's side, a little above the table, so the hand does
+    not hide the object it holds."""
     from s2hgrasp.capture.io import quiet_native_output
 
     with quiet_native_output():  # pybullet prints its build time when first imported
         import pybullet  # noqa: F401
 
-    from s2hgrasp.viz.render import RenderMesh, RenderPoints, View, render_meshes, save_png
+    from s2hgrasp.viz.render import (
+        RenderMesh,
+        RenderPoints,
+        View,
+        contact_sheet,
+        render_meshes,
+        save_png,
+    )
 
     obj = scene.points[scene.labels == 1]
     table = scene.points[scene.labels == 0]
     centre = obj.mean(axis=0).astype(np.float64)
-    # Frame the object and the hands; show the table only around them.
-    near = np.concatenate([obj.astype(np.float64), grasps.vertices.reshape(-1, 3)])
-    reach = max(float(np.linalg.norm(near - centre, axis=1).max()), 0.08)
-    table = table[np.linalg.norm(table - centre, axis=1) <= 1.2 * reach]
-    # The camera sits at the origin; look from its side, a little above its line of sight.
-    toward_camera = -centre / max(float(np.linalg.norm(centre)), 1e-9)
-    direction = toward_camera + 0.25 * scene.table_plane[:3]
-    image = render_meshes(
-        meshes=[RenderMesh(v, grasps.faces, (*HAND_RGB, 1.0)) for v in grasps.vertices],
-        point_clouds=[
-            RenderPoints(obj, (*OBJECT_RGB, 1.0), 0.0015),
-            RenderPoints(table, (*TABLE_RGB, 1.0), 0.0015),
-        ],
-        view=View(direction=tuple(direction), up=tuple(scene.table_plane[:3])),
-        width=800,
-        height=600,
-    )
-    save_png(image=image, path=path)
+    up = np.asarray(scene.table_plane[:3], dtype=np.float64)
+    # The camera sits at the origin: the sensor's side, flattened onto the table, turned 50°.
+    side = -centre - (-centre @ up) * up
+    side /= max(float(np.linalg.norm(side)), 1e-9)
+    angle = np.deg2rad(75.0)
+    turned = np.cos(angle) * side + np.sin(angle) * np.cross(up, side)
+    direction = turned + 0.45 * up
+    shown = min(len(grasps.vertices), 8)
+    columns = min(shown, 4)
+    width, height = (800 // columns, 560 // ((shown + columns - 1) // columns) - 22)
+    tiles, labels = [], []
+    for i in range(shown):
+        hand = grasps.vertices[i].astype(np.float64)
+        near = np.concatenate([obj.astype(np.float64), hand])
+        reach = max(float(np.linalg.norm(near - centre, axis=1).max()), 0.08)
+        around = table[np.linalg.norm(table - centre, axis=1) <= 0.8 * reach]
+        tiles.append(
+            render_meshes(
+                meshes=[RenderMesh(hand, grasps.faces, (*HAND_RGB, 1.0))],
+                point_clouds=[
+                    RenderPoints(obj, (*OBJECT_RGB, 1.0), 0.002),
+                    RenderPoints(around, (*TABLE_RGB, 1.0), 0.0015),
+                ],
+                view=View(direction=tuple(direction), up=tuple(up), margin=0.9, fov_deg=40.0),
+                width=width,
+                height=height,
+            )
+        )
+        labels.append(f"grasp {i}")
+    sheet = contact_sheet(images=tiles, labels=labels, columns=columns)
+    canvas = np.full((600, 800, 3), 255, dtype=np.uint8)  # a fixed 800 x 600 picture
+    h, w = min(sheet.shape[0], 600), min(sheet.shape[1], 800)
+    canvas[:h, :w] = sheet[:h, :w]
+    save_png(image=canvas, path=path)
 
 
 def write_outputs(
