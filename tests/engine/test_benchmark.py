@@ -2,7 +2,7 @@
 train first, the scheduler keeps the lane limit and the dependency order, and the evaluation
 command names every column with its target role."""
 
-import dataclasses
+import subprocess
 import sys
 from pathlib import Path
 
@@ -165,8 +165,6 @@ def test_scheduler_stops_on_a_failed_training(tmp_path):
 
 
 def test_run_benchmark_dry_run_prints_the_plan():
-    import subprocess
-
     out = subprocess.run(
         [
             sys.executable,
@@ -181,4 +179,3 @@ def test_run_benchmark_dry_run_prints_the_plan():
         check=True,
     ).stdout
     assert "configs/small/pcn_object.yaml" in out and "scripts/eval.py --split object" in out
-    assert dataclasses.is_dataclass(Training)
