@@ -577,13 +577,13 @@ def _scissors(rng: np.random.Generator) -> Manifold:
         ry = loop_ry * loop_scale
         rx = 0.5 * min(0.5 * handle_len, 0.026 + 0.008 * (loop_scale - 1.0))
         centre = (-handle_len + rx, -side * (0.004 + ry))
-        outer = CrossSection.circle(1.0, circular_segments=32).scale((rx, ry))
-        inner = CrossSection.circle(1.0, circular_segments=32).scale((rx - 0.0035, ry - 0.0035))
+        outer = CrossSection.circle(1.0, 32).scale((rx, ry))
+        inner = CrossSection.circle(1.0, 32).scale((rx - 0.0035, ry - 0.0035))
         loop = (outer - inner).translate(centre)
         neck = CrossSection.batch_hull(
             [
-                CrossSection.circle(0.006, circular_segments=20),
-                CrossSection.circle(0.004, circular_segments=20).translate(
+                CrossSection.circle(0.006, 20),
+                CrossSection.circle(0.004, 20).translate(
                     (centre[0] + rx - 0.002, centre[1] + side * (ry - 0.003))
                 ),
             ]
@@ -778,12 +778,12 @@ def _wrench(rng: np.random.Generator) -> Manifold:
     )
     shape = (
         handle
-        + CrossSection.circle(open_r, circular_segments=40).translate((x_open, 0.0))
-        + CrossSection.circle(ring_r, circular_segments=40).translate((x_ring, 0.0))
+        + CrossSection.circle(open_r, 40).translate((x_open, 0.0))
+        + CrossSection.circle(ring_r, 40).translate((x_ring, 0.0))
     )
     angle_deg = 15.0
     slot = CrossSection.square((2.0 * open_r, nut), center=True).translate((open_r, 0.0))
-    slot = (slot + CrossSection.circle(0.5 * nut, circular_segments=24)).rotate(angle_deg)
+    slot = (slot + CrossSection.circle(0.5 * nut, 24)).rotate(angle_deg)
     a = np.linspace(0.0, 2 * np.pi, 12, endpoint=False) + np.pi / 12
     star = (
         np.stack([np.cos(a), np.sin(a)], 1)

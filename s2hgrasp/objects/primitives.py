@@ -71,7 +71,7 @@ def revolve_profile(profile: np.ndarray, *, segments: int) -> Manifold:
     """
     profile = np.asarray(profile, dtype=np.float64).copy()
     profile[:, 0] = np.maximum(profile[:, 0], 0.0)
-    return _check(cross_section(profile).revolve(circular_segments=segments), "revolve")
+    return _check(cross_section(profile).revolve(segments), "revolve")
 
 
 def solid_profile(r: np.ndarray, z: np.ndarray) -> np.ndarray:
@@ -226,7 +226,7 @@ def rounded_box(size: tuple[float, float, float], *, radius: float, segments: in
 
 def ellipsoid(radii: tuple[float, float, float], *, segments: int) -> Manifold:
     """Ellipsoid centred at the origin with semi-axes ``radii`` (metres)."""
-    return _check(Manifold.sphere(1.0, circular_segments=segments).scale(tuple(radii)), "sphere")
+    return _check(Manifold.sphere(1.0, segments).scale(tuple(radii)), "sphere")
 
 
 def cylinder(
@@ -234,9 +234,8 @@ def cylinder(
 ) -> Manifold:
     """Cylinder (or frustum) along z, centred at the origin."""
     top = radius if radius_top is None else radius_top
-    solid = Manifold.cylinder(
-        height=length, radius_low=radius, radius_high=top, circular_segments=segments, center=True
-    )
+    # Positional: manifold3d 3.x names this argument circular_segments, 4.x quality.
+    solid = Manifold.cylinder(length, radius, top, segments, True)
     return _check(solid, "cylinder")
 
 
