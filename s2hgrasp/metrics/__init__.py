@@ -1,14 +1,15 @@
 """Grasp-quality metrics: penetration, simulation displacement, contact, diversity.
 
-The protocol is DESIGN.md "Metrics" (the paper's GraspTTA-style evaluation plus exact
+The protocol (docs/interfaces.md; the paper's GraspTTA-style evaluation plus exact
 variants). ``score_grasp`` / ``score_grasps`` run it; ``summarize`` makes table numbers.
 """
 
-from s2hgrasp.metrics.diversity import Diversity, diversity
+from s2hgrasp.metrics.diversity import CloudDiversity, Diversity, cloud_diversity, diversity
 from s2hgrasp.metrics.scorer import (
     METRIC_NAMES,
     GraspMetrics,
     Scorer,
+    check_metres,
     load_watertight_mesh,
     score_grasp,
     score_grasps,
@@ -17,9 +18,11 @@ from s2hgrasp.metrics.scorer import (
 
 __all__ = [
     "METRIC_NAMES",
+    "CloudDiversity",
     "Diversity",
     "GraspMetrics",
     "Scorer",
+    "cloud_diversity",
     "diversity",
     "load_watertight_mesh",
     "score_grasp",
