@@ -1,10 +1,13 @@
-"""Score one grasp: a hand mesh file against an object mesh file (DESIGN.md "Metrics").
+"""Score one grasp: a hand mesh file against an object mesh file (the metric protocol).
 
     python scripts/score.py HAND_MESH OBJECT_MESH [--gravity GX,GY,GZ] [--plane A,B,C,D] --json
 
 Both meshes in one frame, metres, watertight (small holes are repaired by trimesh). With
 ``--json`` one JSON object is printed; otherwise one ``name: value`` line per metric.
-Bad input exits with status 2 and a one-line reason on stderr.
+Bad input exits with status 2 and a one-line reason on stderr, among it meshes that are
+not in metres: an object whose bounding-box diagonal exceeds 1 m or a hand whose diagonal
+exceeds 0.5 m (``s2hgrasp.metrics.check_metres``). The same mesh given as hand and object
+is scored, with a warning on stderr.
 """
 
 from __future__ import annotations
@@ -12,6 +15,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from pathlib import Path
 
 
 def _floats(text: str, count: int, name: str) -> list[float]:
@@ -24,6 +28,12 @@ def _floats(text: str, count: int, name: str) -> list[float]:
     return values
 
 
+def _fail(exc: Exception) -> int:
+    message = " ".join(str(exc).split())  # one line, whatever the library wrote
+    print(f"score.py: error: {message}", file=sys.stderr)
+    return 2
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("hand_mesh", help="closed hand mesh file (.obj, .ply, .stl, ...)")
@@ -32,13 +42,41 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--plane", help="table plane A,B,C,D: Ax+By+Cz+D=0, normal up")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     args = parser.parse_args(argv)
-    try:
-        from s2hgrasp.metrics import load_watertight_mesh, score_grasp
-
+    try:  # everything that needs no heavy import first
         gravity = _floats(args.gravity, 3, "gravity") if args.gravity else None
         plane = _floats(args.plane, 4, "plane") if args.plane else None
+        for path, what in ((args.hand_mesh, "hand mesh"), (args.object_mesh, "object mesh")):
+            if not Path(path).is_file():
+                raise ValueError(f"{what} file not found: {path}")
+    except ValueError as exc:
+        return _fail(exc)
+
+    import numpy as np
+
+    from s2hgrasp.metrics import check_metres, load_watertight_mesh, score_grasp
+    from s2hgrasp.metrics.scorer import HAND_MAX_DIAGONAL_M, OBJECT_MAX_DIAGONAL_M
+
+    try:
         hand = load_watertight_mesh(args.hand_mesh, what="hand mesh")
         obj = load_watertight_mesh(args.object_mesh, what="object mesh")
+        check_metres(
+            vertices=hand.vertices,
+            max_diagonal_m=HAND_MAX_DIAGONAL_M,
+            what=f"hand mesh {args.hand_mesh}",
+        )
+        check_metres(
+            vertices=obj.vertices,
+            max_diagonal_m=OBJECT_MAX_DIAGONAL_M,
+            what=f"object mesh {args.object_mesh}",
+        )
+        if hand.vertices.shape == obj.vertices.shape and np.allclose(
+            hand.vertices, obj.vertices, rtol=0.0, atol=1e-9
+        ):
+            print(
+                "score.py: warning: the hand and object meshes have the same vertices"
+                " (the same mesh twice?); scoring it against itself",
+                file=sys.stderr,
+            )
         result = score_grasp(
             hand_vertices=hand.vertices,
             hand_faces=hand.faces,
@@ -47,8 +85,7 @@ def main(argv: list[str] | None = None) -> int:
             plane=plane,
         ).to_dict()
     except (ValueError, TypeError, RuntimeError) as exc:
-        print(f"score.py: error: {exc}", file=sys.stderr)
-        return 2
+        return _fail(exc)
     result.pop("fingers_in_contact")  # needs per-vertex finger labels, which a mesh file lacks
     if args.json:
         print(json.dumps(result))

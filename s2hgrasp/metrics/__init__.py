@@ -22,6 +22,7 @@ __all__ = [
     "Diversity",
     "GraspMetrics",
     "Scorer",
+    "check_metres",
     "cloud_diversity",
     "diversity",
     "load_watertight_mesh",

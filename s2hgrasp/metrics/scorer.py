@@ -534,6 +534,31 @@ def summarize(metrics: Sequence[GraspMetrics]) -> dict[str, float]:
 
 # ----------------------------------------------------------------------------- files
 
+OBJECT_MAX_DIAGONAL_M = 1.0
+"""A hand-held object's bounding-box diagonal is under 1 m (the library's largest: ~0.4 m)."""
+
+HAND_MAX_DIAGONAL_M = 0.5
+"""A hand's bounding-box diagonal is under 0.5 m (MANO's, fingers spread: ~0.25 m)."""
+
+
+def check_metres(*, vertices: np.ndarray, max_diagonal_m: float, what: str = "mesh") -> None:
+    """ValueError when a mesh is too large to be in metres: its bounding-box diagonal d (in
+    file units) exceeds ``max_diagonal_m``. The message names the likely unit: millimetres
+    when d >= 100 (a 10 cm-to-1 m object or hand in mm), centimetres below that.
+
+    vertices: (V, 3) float, the mesh as read from its file.
+    """
+    v = np.asarray(vertices, dtype=np.float64)
+    diagonal = float(np.linalg.norm(v.max(axis=0) - v.min(axis=0)))
+    if diagonal <= max_diagonal_m:
+        return
+    unit, symbol = ("millimetres", "mm") if diagonal >= 100.0 else ("centimetres", "cm")
+    d = np.format_float_positional(diagonal, precision=3, fractional=False, trim="-")
+    raise ValueError(
+        f"{what} looks like {unit} (bounding-box diagonal {d} {symbol}; read as metres it"
+        f" would be {d} m, over the {max_diagonal_m:g} m limit): convert to metres"
+    )
+
 
 def load_watertight_mesh(path: str | Path, *, what: str = "mesh") -> trimesh.Trimesh:
     """Read a triangle mesh file and make sure it is watertight (repairing small holes and
