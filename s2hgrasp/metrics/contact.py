@@ -1,4 +1,4 @@
-"""Contact: a hand vertex inside the object or within 5 mm of its surface (DESIGN.md 4).
+"""Contact: a hand vertex inside the object or within 5 mm of its surface (metric 4).
 
 The contact ratio of a method is the share of its grasps with contact. ``fingers_in_contact``
 counts the five fingers (labels 0..4 per vertex, −1 for palm and the rest) that have at least

@@ -1,4 +1,4 @@
-"""Penetration depth into the object and into the table plane (DESIGN.md "Metrics" 1, 6).
+"""Penetration depth into the object and into the table plane (metrics 1 and 6).
 
 - Penetration depth (cm): the largest distance to the object surface over the hand vertices
   that lie inside the object; 0 when none is inside. Computed from signed distances

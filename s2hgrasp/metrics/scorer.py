@@ -1,4 +1,4 @@
-"""Score grasps against object meshes with the full metric protocol (DESIGN.md "Metrics").
+"""Score grasps against object meshes with the full metric protocol (GraspTTA + exact).
 
 ``score_grasp`` scores one hand mesh against one object; ``score_grasps`` scores many, in
 worker processes, grouping the grasps by object so that the per-object work is done once per
@@ -297,7 +297,7 @@ def score_grasp(
     object_pose: np.ndarray | None = None,
     metrics: Sequence[str] | str = ("all",),
 ) -> GraspMetrics:
-    """Score one grasp with the protocol of DESIGN.md "Metrics".
+    """Score one grasp with the GraspTTA-style metric protocol.
 
     hand_vertices: (V, 3) float, metres, the posed hand; hand_faces: (F, 3) int, the hand
     model's closed (watertight) faces. obj: ``ObjectMesh``, ``trimesh.Trimesh`` or anything

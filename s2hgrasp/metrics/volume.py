@@ -1,7 +1,7 @@
 """Penetration volume: the GraspTTA voxel count and the exact boolean intersection volume.
 
-DESIGN.md "Metrics" item 2. The paper's number follows GraspTTA (Jiang et al., ICCV 2021):
-the OBJECT is voxelized at 0.5 cm pitch with trimesh's ``voxelized(pitch).points``, the
+Metric 2 of the protocol. The paper's number follows GraspTTA (Jiang et al., ICCV 2021): the
+OBJECT is voxelized at 0.5 cm pitch with trimesh's ``voxelized(pitch).points``, the
 voxel centres inside the HAND mesh are counted, and the count is multiplied by pitch³.
 trimesh's ``voxelized`` marks the voxels the surface passes through, so the points form a
 hollow shell of the object and the count under-reports deep penetration; it is kept because
