@@ -3,7 +3,9 @@
 Point clouds (camera frame, OpenCV axes: x right, y down, z forward): ``.ply`` and ``.pcd``
 through open3d, ``.xyz`` as whitespace-separated text (the first three columns; ``#`` starts a
 comment), ``.npy`` holding an (N, 3) array and ``.npz`` holding one under the key ``points`` or
-as its only array.
+as its only array. A ``.ply`` is first checked against its own header (``check_ply``): a
+truncated file or an ASCII file with ``nan`` / ``inf`` text is an error, because open3d
+would silently fill the missing or unparsable rows.
 
 Depth images: a 16-bit ``.png`` in millimetres (the usual sensor format; 0 marks a missing
 pixel) or an ``.npy`` (H, W) float array in metres (0, NaN or inf mark a missing pixel). They
@@ -114,6 +116,160 @@ def _as_cloud(array: np.ndarray, path: Path) -> np.ndarray:
     return array.astype(np.float64)
 
 
+_PLY_TYPE_BYTES = {
+    **dict.fromkeys(("char", "int8", "uchar", "uint8"), 1),
+    **dict.fromkeys(("short", "int16", "ushort", "uint16"), 2),
+    **dict.fromkeys(("int", "int32", "uint", "uint32", "float", "float32"), 4),
+    **dict.fromkeys(("double", "float64"), 8),
+}
+_PLY_MAX_HEADER_BYTES = 1 << 16
+
+
+@dataclasses.dataclass(frozen=True)
+class PlyElement:
+    """One ``element`` of a PLY header. properties: (name, type) pairs; a list property's
+    type is ``"list COUNT_TYPE ITEM_TYPE"``."""
+
+    name: str
+    count: int
+    properties: tuple[tuple[str, str], ...]
+
+    @property
+    def has_lists(self) -> bool:
+        return any(kind.startswith("list ") for _, kind in self.properties)
+
+    def min_row_bytes(self) -> int:
+        """Bytes of one binary row; for a list property, its count field only (a lower bound)."""
+        total = 0
+        for _, kind in self.properties:
+            words = kind.split()
+            total += _PLY_TYPE_BYTES[words[1] if words[0] == "list" else words[0]]
+        return total
+
+
+@dataclasses.dataclass(frozen=True)
+class PlyHeader:
+    """A parsed PLY header: the format, the elements in file order, the header's length."""
+
+    format: str  # "ascii", "binary_little_endian" or "binary_big_endian"
+    elements: tuple[PlyElement, ...]
+    header_bytes: int
+
+
+def read_ply_header(path: Path) -> PlyHeader:
+    """Parse the header of a PLY file; InputError naming the file when it is not one."""
+    with open(path, "rb") as handle:
+        head = handle.read(_PLY_MAX_HEADER_BYTES)
+    bad = f"{path}: cannot read a point cloud from it"
+    end = head.find(b"end_header")
+    if not head.startswith(b"ply") or end < 0:
+        why = "not a PLY file" if not head.startswith(b"ply") else "no end_header line"
+        raise InputError(f"{bad} ({why})")
+    newline = head.find(b"\n", end)
+    header_bytes = len(head) if newline < 0 else newline + 1
+    fmt = None
+    elements: list[PlyElement] = []
+    for raw in head[:end].decode("ascii", errors="replace").splitlines()[1:]:
+        words = raw.split()
+        if not words or words[0] in ("comment", "obj_info"):
+            continue
+        if words[0] == "format" and len(words) >= 2:
+            fmt = words[1]
+        elif words[0] == "element" and len(words) == 3 and words[2].isdigit():
+            elements.append(PlyElement(name=words[1], count=int(words[2]), properties=()))
+        elif words[0] == "property" and elements and _valid_property(words):
+            last = elements[-1]
+            kind = " ".join(words[1:-1])
+            elements[-1] = dataclasses.replace(
+                last, properties=(*last.properties, (words[-1], kind))
+            )
+        else:
+            raise InputError(f"{bad} (unreadable header line {raw.strip()!r})")
+    if fmt not in ("ascii", "binary_little_endian", "binary_big_endian"):
+        raise InputError(f"{bad} (unknown PLY format {fmt!r})")
+    return PlyHeader(format=fmt, elements=tuple(elements), header_bytes=header_bytes)
+
+
+def _valid_property(words: list[str]) -> bool:
+    if len(words) == 3:
+        return words[1] in _PLY_TYPE_BYTES
+    return (
+        len(words) == 5
+        and words[1] == "list"
+        and words[2] in _PLY_TYPE_BYTES
+        and words[3] in _PLY_TYPE_BYTES
+    )
+
+
+def check_ply(path: Path) -> None:
+    """Check a PLY cloud against its own header before open3d reads it.
+
+    open3d (rply) zero-fills or garbage-fills the rows a truncated file lacks, and on an
+    ASCII token it cannot parse (``inf``) it fills the rest of the cloud with garbage, in
+    both cases returning a cloud of the promised size. So: the vertex count the header
+    promises must fit in the file's bytes (binary; rows of list properties counted at their
+    minimum) or in its data lines (ASCII, one element per line), and every x, y, z of an
+    ASCII file must be a finite number. InputError names the file and the counts.
+    """
+    header = read_ply_header(path)
+    names = [e.name for e in header.elements]
+    if "vertex" not in names:
+        raise InputError(f"{path}: cannot read a point cloud from it (no 'element vertex')")
+    at = names.index("vertex")
+    vertex = header.elements[at]
+    columns = [name for name, _ in vertex.properties]
+    if not {"x", "y", "z"} <= set(columns):
+        raise InputError(f"{path}: the PLY vertices have no x, y, z properties ({columns})")
+    before = header.elements[:at]
+    if header.format == "ascii":
+        data = path.read_bytes()[header.header_bytes :]
+        lines = [line for line in data.splitlines() if line.strip()]
+        skip = sum(e.count for e in before)
+        rows = lines[skip : skip + vertex.count]
+        if len(rows) < vertex.count:
+            raise InputError(
+                f"{path}: truncated PLY: the header promises {vertex.count} vertices, the "
+                f"file holds {len(rows)} vertex lines"
+            )
+        if not vertex.has_lists:
+            _check_ascii_vertices(path, rows=rows, columns=columns)
+        return
+    available = path.stat().st_size - header.header_bytes
+    stride = vertex.min_row_bytes()
+    offset = sum(e.count * e.min_row_bytes() for e in before)
+    found = max(0, available - offset) // stride if stride else vertex.count
+    if found < vertex.count:
+        raise InputError(
+            f"{path}: truncated PLY: the header promises {vertex.count} vertices "
+            f"({vertex.count * stride} bytes), the file holds {found} "
+            f"({max(0, available - offset)} bytes of vertex data)"
+        )
+
+
+def _check_ascii_vertices(path: Path, *, rows: list[bytes], columns: list[str]) -> None:
+    xyz = [columns.index(c) for c in ("x", "y", "z")]
+    for i, row in enumerate(rows):
+        words = row.split()
+        if len(words) != len(columns):
+            raise InputError(
+                f"{path}: PLY vertex {i} has {len(words)} values, the header names "
+                f"{len(columns)} ({' '.join(columns)})"
+            )
+    table = np.array([row.split() for row in rows])[:, xyz]  # (N, 3) byte strings
+    try:
+        values = table.astype(np.float64)
+    except ValueError as exc:
+        reason = " ".join(str(exc).split())[:80]
+        raise InputError(f"{path}: PLY vertex coordinates are not numbers ({reason})") from None
+    bad = np.flatnonzero(~np.isfinite(values).all(axis=1))
+    if len(bad):
+        first = rows[bad[0]].decode("ascii", errors="replace").strip()
+        raise InputError(
+            f"non-finite coordinates in {path}: {len(bad)} of {len(rows)} vertices hold nan "
+            f"or inf (first: vertex {bad[0]}, {first!r}); drop those points from the file"
+        )
+
+
 def _read_open3d(path: Path) -> np.ndarray:
     import open3d as o3d
 
@@ -169,6 +325,8 @@ def read_point_cloud(path: str | Path, *, units: Units | None = None) -> np.ndar
     _, scale = _scale(units, "m")
     suffix = path.suffix.lower()
     if suffix in (".ply", ".pcd"):
+        if suffix == ".ply":
+            check_ply(path)
         points = _read_open3d(path)
     elif suffix == ".xyz":
         points = _read_xyz(path)
