@@ -1,6 +1,7 @@
 """Dataset load speed: samples/s through the torch DataLoader.
 
     python scripts/bench_dataset.py [--root data/built/small] [--samples 10000] [--workers 0 2]
+        [--grasps closest all]
 
 Without --root, a synthetic dataset of --samples rows in the real on-disk format is written to a
 temporary folder first.
@@ -24,21 +25,36 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--batch-size", type=int, default=60)
     parser.add_argument("--workers", type=int, nargs="+", default=[0, 2])
     parser.add_argument("--epochs", type=int, default=1)
+    parser.add_argument(
+        "--grasps",
+        nargs="+",
+        choices=("closest", "all"),
+        default=["closest", "all"],
+        help="which grasp each sample carries (the paper's closest one, or a draw from all)",
+    )
     args = parser.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
         root = args.root
         try:
             if root is None:
                 root = synthetic_dataset(root=tmp, n_samples=args.samples)
-            print(f"{'workers':>7} {'batch':>5} {'samples':>8} {'seconds':>8} {'samples/s':>10}")
-            for w in args.workers:
-                r = bench_loader(
-                    root=root, batch_size=args.batch_size, workers=w, epochs=args.epochs
-                )
-                print(
-                    f"{r.workers:>7} {r.batch_size:>5} {r.samples:>8} {r.seconds:>8.2f} "
-                    f"{r.samples_per_second:>10.0f}"
-                )
+            print(
+                f"{'grasps':>7} {'workers':>7} {'batch':>5} {'samples':>8} {'seconds':>8} "
+                f"{'samples/s':>10}"
+            )
+            for grasps in args.grasps:
+                for w in args.workers:
+                    r = bench_loader(
+                        root=root,
+                        batch_size=args.batch_size,
+                        workers=w,
+                        epochs=args.epochs,
+                        grasps=grasps,
+                    )
+                    print(
+                        f"{r.grasps:>7} {r.workers:>7} {r.batch_size:>5} {r.samples:>8} "
+                        f"{r.seconds:>8.2f} {r.samples_per_second:>10.0f}"
+                    )
         except (ValueError, OSError) as exc:
             print(f"error: {exc}", file=sys.stderr)
             return 2

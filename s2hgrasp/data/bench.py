@@ -1,4 +1,4 @@
-"""Load-speed benchmark of the torch Dataset (issue: ≥ 2,000 samples/s on 2 cores, 10k samples).
+"""Load-speed benchmark of the torch Dataset (goal: ≥ 2,000 samples/s on 2 cores, 10k samples).
 
 ``synthetic_dataset`` writes random arrays in the real on-disk format (so it measures the
 format and the loader, not the builder); ``bench_loader`` times full passes in random order
@@ -50,8 +50,20 @@ def synthetic_dataset(
     objects = [
         ObjectEntry(object_id=f"obj_{i:04d}", category="x", category_id=0) for i in range(n_objects)
     ]
+    # A grasp pool of 1–8 table-clear grasps per sample, the first one the sample's ``hand``.
+    counts = rng.integers(1, 9, size=n_samples)
+    offsets = np.concatenate([[0], np.cumsum(counts)])
+    pool = rng.normal(size=(int(offsets[-1]), 61)).astype(np.float32)
+    pool[offsets[:-1]] = fields["hand"]
     full = rng.normal(size=(n_objects, n_full, 3)).astype(np.float32)
-    write_arrays(root=root, fields=fields, object_points_full=full, objects=objects)
+    write_arrays(
+        root=root,
+        fields=fields,
+        object_points_full=full,
+        objects=objects,
+        hand_all=pool,
+        hand_all_offsets=offsets,
+    )
     return Path(root)
 
 
@@ -60,6 +72,7 @@ class LoadSpeed:
     """One timed configuration: samples per second over ``epochs`` shuffled passes."""
 
     workers: int
+    grasps: str
     batch_size: int
     samples: int
     seconds: float
@@ -70,12 +83,18 @@ class LoadSpeed:
 
 
 def bench_loader(
-    *, root: str | Path, batch_size: int = 60, workers: int = 0, epochs: int = 1, seed: int = 0
+    *,
+    root: str | Path,
+    batch_size: int = 60,
+    workers: int = 0,
+    epochs: int = 1,
+    seed: int = 0,
+    grasps: str = "closest",
 ) -> LoadSpeed:
     """Time ``epochs`` shuffled passes through the whole dataset at ``root``."""
     import torch
 
-    ds = S2HGDataset(root=root)
+    ds = S2HGDataset(root=root, grasps=grasps)  # type: ignore[arg-type]
     g = torch.Generator().manual_seed(seed)
     loader = DataLoader(
         ds,
@@ -95,5 +114,9 @@ def bench_loader(
         for batch in loader:
             n += len(batch)
     return LoadSpeed(
-        workers=workers, batch_size=batch_size, samples=n, seconds=time.perf_counter() - start
+        workers=workers,
+        grasps=grasps,
+        batch_size=batch_size,
+        samples=n,
+        seconds=time.perf_counter() - start,
     )

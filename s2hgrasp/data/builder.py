@@ -214,19 +214,24 @@ def _sample_surface(obj, count: int, rng: np.random.Generator) -> tuple[np.ndarr
 
 
 def _camera_hands(*, hand_object: np.ndarray, object_pose: np.ndarray, hand) -> np.ndarray:
-    """The object-frame grasp (61,) in each camera frame given object → camera (v, 4, 4)."""
+    """Object-frame grasps (G, 61) in each camera frame given object → camera (v, 4, 4).
+
+    Returns (v, G, 61) float32.
+    """
     from s2hgrasp.hand.params import transform_hand_params
 
-    v = len(object_pose)
-    H = torch.as_tensor(np.repeat(hand_object[None].astype(np.float32), v, axis=0))
+    v, G = len(object_pose), len(hand_object)
+    H = torch.as_tensor(np.tile(hand_object.astype(np.float32), (v, 1)))  # (v·G, 61)
+    rot = np.repeat(object_pose[:, :3, :3], G, axis=0)
+    trans = np.repeat(object_pose[:, :3, 3], G, axis=0)
     with torch.no_grad():
         out = transform_hand_params(
             H,
-            rotation=torch.as_tensor(object_pose[:, :3, :3], dtype=torch.float32),
-            translation=torch.as_tensor(object_pose[:, :3, 3], dtype=torch.float32),
+            rotation=torch.as_tensor(rot, dtype=torch.float32),
+            translation=torch.as_tensor(trans, dtype=torch.float32),
             hand=hand,
         )
-    return out.numpy().astype(np.float32)
+    return out.numpy().astype(np.float32).reshape(v, G, -1)
 
 
 def scene_resting_pose(*, obj, pose_id: int, config: BuildConfig) -> RestingPose:
@@ -335,6 +340,12 @@ def build_scene(
         return unit
     unit.grasp_index = choice.index
     unit.hand_object = inputs.grasps[choice.index].astype(np.float32)
+    # Every table-clear grasp, the chosen one first, then by closeness (stable order).
+    clear = np.flatnonzero(~choice.touches_table)
+    clear = clear[np.argsort(inputs.closeness[clear], kind="stable")]
+    unit.valid_grasps = np.concatenate([[choice.index], clear[clear != choice.index]]).astype(
+        np.int32
+    )
 
     world_verts = obj.vertices @ pose.rotation.T + pose.translation
     rig = scene_camera_rig(world_vertices=world_verts, config=config)
@@ -368,7 +379,10 @@ def build_scene(
     unit.view_ids = np.asarray(kept, dtype=np.int32)
     unit.points = np.stack([c.points for c in clouds])
     unit.point_labels = np.stack([c.labels for c in clouds])
-    unit.hand = _camera_hands(hand_object=unit.hand_object, object_pose=obj_pose, hand=hand)
+    unit.hand_all = _camera_hands(
+        hand_object=inputs.grasps[unit.valid_grasps], object_pose=obj_pose, hand=hand
+    )
+    unit.hand = unit.hand_all[:, 0].copy()
     unit.table_plane = plane.astype(np.float32)
     unit.object_pose = obj_pose.astype(np.float32)
     unit.extrinsic = extr.astype(np.float32)

@@ -5,6 +5,12 @@ instant and random access costs one small read per field. Everything is in the c
 the sample's view; ``object_points_full`` is the object's stored surface sample moved by the
 sample's ``object_pose``. Use ``collate_samples`` as the DataLoader's ``collate_fn``: it stacks
 ``Sample`` objects into one ``SampleBatch``.
+
+Which grasp a sample carries: ``grasps="closest"`` is the paper's rule (one grasp per scene,
+the table-clear grasp closest to the object); ``grasps="all"`` draws one of the scene's
+table-clear grasps each time the sample is read. The draw is a hash of (seed, epoch, sample),
+so it does not depend on worker processes or on where a resumed run restarted; call
+``set_epoch`` at the start of every epoch to get a new draw.
 """
 
 from __future__ import annotations
@@ -122,9 +128,21 @@ class S2HGDataset(Dataset):
         root: str | Path,
         split: Literal["view", "object"] | None = None,
         subset: Literal["train", "test"] = "train",
+        grasps: Literal["closest", "all"] = "closest",
+        seed: int = 0,
     ) -> None:
         self.root = Path(root)
         self.store: StoredDataset = open_dataset(self.root)
+        if grasps not in ("closest", "all"):
+            raise ValueError(f"grasps must be 'closest' or 'all', got {grasps!r}")
+        if grasps == "all" and self.store.hand_all_offsets is None:
+            raise ValueError(
+                f"{self.root} stores one grasp per scene (built before every table-clear grasp "
+                "was kept): rebuild it, or train with grasps: closest"
+            )
+        self.grasps = grasps
+        self.seed = int(seed)
+        self.epoch = 0
         if split is None:
             self.indices = np.arange(len(self.store), dtype=np.int64)
         else:
@@ -150,6 +168,27 @@ class S2HGDataset(Dataset):
     def __len__(self) -> int:
         return len(self.indices)
 
+    def set_epoch(self, epoch: int) -> None:
+        """Pick the epoch whose grasp draw ``grasps="all"`` uses."""
+        self.epoch = int(epoch)
+
+    def grasp_count(self, i: int) -> int:
+        """Number of stored table-clear grasps of sample row ``i`` (1 without them)."""
+        off = self.store.hand_all_offsets
+        return 1 if off is None else int(off[i + 1] - off[i])
+
+    def _hand(self, i: int) -> np.ndarray:
+        if self.grasps == "closest":
+            return self._small["hand"][i].copy()
+        off = self.store.hand_all_offsets
+        n = int(off[i + 1] - off[i])
+        # SplitMix64-style mixing of (seed, epoch, row): a stateless, uniform-enough draw.
+        x = (self.seed * 0x9E3779B97F4A7C15 + self.epoch * 0xBF58476D1CE4E5B9 + i) % 2**64
+        x = ((x ^ (x >> 30)) * 0xBF58476D1CE4E5B9) % 2**64
+        x = ((x ^ (x >> 27)) * 0x94D049BB133111EB) % 2**64
+        x ^= x >> 31
+        return self.store.hand_all[int(off[i]) + x % n].copy()
+
     @property
     def n_categories(self) -> int:
         return 1 + max((o["category_id"] for o in self.store.index["objects"]), default=-1)
@@ -167,7 +206,7 @@ class S2HGDataset(Dataset):
             point_labels=torch.from_numpy(np.array(f["point_labels"][i])),
             object_points_full=torch.from_numpy(full.astype(np.float32, copy=False)),
             category=torch.tensor(int(self._small["category"][i])),
-            hand=torch.from_numpy(self._small["hand"][i].copy()),
+            hand=torch.from_numpy(self._hand(i)),
             table_plane=torch.from_numpy(self._small["table_plane"][i].copy()),
             object_pose=torch.from_numpy(pose.copy()),
             K=torch.from_numpy(self._small["K"][i].copy()),

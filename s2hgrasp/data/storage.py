@@ -19,7 +19,11 @@ The merge step concatenates units in their fixed order (object index, pose, view
 | category | (S,) | int64 |
 | object_index, pose_id, view_id, grasp_index | (S,) | int32 |
 
-and the complete-object surface points once per object, in the object frame,
+Every grasp of a scene that clears the table, not only the chosen one, is kept too (ragged,
+camera frame): ``hand_all.npy`` (G, 61) float32 and ``hand_all_offsets.npy`` (S + 1,) int64 —
+sample i's grasps are rows ``offsets[i]:offsets[i + 1]``, the chosen (closest) grasp first.
+
+And the complete-object surface points once per object, in the object frame,
 ``objects/object_points_full.npy`` (O, M, 3) float32 — a sample's completion target is
 ``object_pose`` applied to its object's row, which saves storing M points per view.
 ``index.json`` names the objects (``object_index`` rows) and the sizes; it is written last, so
@@ -82,6 +86,9 @@ class SceneUnit:
     full_points: (M, 3) float32 object-frame surface points of the complete object.
     dropped_views: reason -> number of camera views dropped. n_grasps / n_touching_table:
     grasps in the file and how many of them touch the table in this pose.
+    valid_grasps: (G,) int32 indices (into the grasp file) of every grasp that clears the table,
+    the chosen one first, then by closeness; hand_all: (v, G, 61) those grasps per view, camera
+    frame. Units written before these existed read back with G = 1 (the chosen grasp).
     fingerprint: hash of the build options that shape a unit (resume refuses a mismatch);
     object_hash / grasp_hash: hashes of the inputs (a changed input rebuilds the unit).
     """
@@ -113,6 +120,12 @@ class SceneUnit:
     extrinsic: np.ndarray
     K: np.ndarray  # noqa: N815 - the standard symbol
     full_points: np.ndarray
+    valid_grasps: np.ndarray = dataclasses.field(
+        default_factory=lambda: np.zeros(0, dtype=np.int32)
+    )
+    hand_all: np.ndarray = dataclasses.field(
+        default_factory=lambda: np.zeros((0, 0, 61), dtype=np.float32)
+    )
 
     @property
     def n_views(self) -> int:
@@ -149,6 +162,8 @@ _UNIT_ARRAYS = (
     "K",
     "full_points",
 )
+# Arrays added later: a unit file without them reads back with the chosen grasp alone.
+_UNIT_OPTIONAL = ("valid_grasps", "hand_all")
 
 
 def unit_filename(*, object_index: int, object_id: str, pose_id: int) -> str:
@@ -161,7 +176,7 @@ def write_unit(path: str | Path, unit: SceneUnit) -> None:
     """Write ``unit`` atomically (a reader never sees a half-written unit)."""
     meta = {name: getattr(unit, name) for name in _UNIT_SCALARS}
     meta["dropped_views"] = dict(unit.dropped_views)
-    arrays = {name: np.asarray(getattr(unit, name)) for name in _UNIT_ARRAYS}
+    arrays = {name: np.asarray(getattr(unit, name)) for name in _UNIT_ARRAYS + _UNIT_OPTIONAL}
     with atomic_path(path) as tmp:
         np.savez(tmp, meta=np.array(json.dumps(meta)), **arrays)
 
@@ -172,9 +187,17 @@ def read_unit(path: str | Path) -> SceneUnit:
         with np.load(path, allow_pickle=False) as data:
             meta = json.loads(str(data["meta"]))
             arrays = {name: data[name] for name in _UNIT_ARRAYS}
+            optional = {name: data[name] for name in _UNIT_OPTIONAL if name in data.files}
     except (OSError, ValueError, KeyError) as exc:
         raise ValueError(f"unit file {path} is unreadable: {exc}") from None
-    return SceneUnit(**meta, **arrays)
+    if len(optional) != len(_UNIT_OPTIONAL):
+        optional = {
+            "valid_grasps": np.asarray(
+                [meta["grasp_index"]] if meta["grasp_index"] >= 0 else [], dtype=np.int32
+            ),
+            "hand_all": arrays["hand"][:, None].astype(np.float32),
+        }
+    return SceneUnit(**meta, **arrays, **optional)
 
 
 def read_unit_meta(path: str | Path) -> dict:
@@ -225,6 +248,8 @@ def merge_units(
 
     full = np.zeros((len(objects), n_full_points, 3), dtype=np.float32)
     have_full = np.zeros(len(objects), dtype=bool)
+    hand_all: list[np.ndarray] = []  # per kept view: (G, 61), small enough to hold
+    offsets = [0]
     with _FieldWriters(root / "samples", total, sizes) as out:
         offset = 0
         for p, n in zip(unit_paths, counts, strict=True):
@@ -250,9 +275,17 @@ def merge_units(
             out["pose_id"][sl] = unit.pose_id
             out["view_id"][sl] = unit.view_ids
             out["grasp_index"][sl] = unit.grasp_index
+            for view_hands in unit.hand_all:
+                hand_all.append(view_hands)
+                offsets.append(offsets[-1] + len(view_hands))
             offset += n
     with atomic_path(root / "objects" / "object_points_full.npy") as tmp:
         np.save(tmp, full)
+    all_rows = np.concatenate(hand_all) if hand_all else np.zeros((0, 61), np.float32)
+    with atomic_path(root / "samples" / "hand_all.npy") as tmp:
+        np.save(tmp, all_rows.astype(np.float32))
+    with atomic_path(root / "samples" / "hand_all_offsets.npy") as tmp:
+        np.save(tmp, np.asarray(offsets, dtype=np.int64))
     index = {
         "format": FORMAT,
         "n_samples": total,
@@ -304,12 +337,16 @@ class StoredDataset:
 
     fields: name -> (S, ...) read-only memmap (see SAMPLE_FIELDS).
     object_points_full: (O, M, 3) float32, object frame (loaded into memory; it is small).
+    hand_all / hand_all_offsets: (G, 61) float32 and (S + 1,) int64, every table-clear grasp of
+    each sample (see the module docstring); None for a dataset written without them.
     """
 
     root: Path
     index: dict
     fields: dict[str, np.ndarray]
     object_points_full: np.ndarray
+    hand_all: np.ndarray | None = None
+    hand_all_offsets: np.ndarray | None = None
 
     def __len__(self) -> int:
         return int(self.index["n_samples"])
@@ -340,7 +377,23 @@ def open_dataset(root: str | Path) -> StoredDataset:
                 f"index.json says {index['n_samples']}"
             )
     full = np.load(root / "objects" / "object_points_full.npy")
-    return StoredDataset(root=root, index=index, fields=fields, object_points_full=full)
+    hand_all = offsets = None
+    if (root / "samples" / "hand_all_offsets.npy").is_file():
+        hand_all = np.load(root / "samples" / "hand_all.npy")
+        offsets = np.load(root / "samples" / "hand_all_offsets.npy")
+        if len(offsets) != index["n_samples"] + 1 or offsets[-1] != len(hand_all):
+            raise ValueError(
+                f"{root}: samples/hand_all_offsets.npy does not match hand_all.npy and "
+                f"{index['n_samples']} samples (a partial build?)"
+            )
+    return StoredDataset(
+        root=root,
+        index=index,
+        fields=fields,
+        object_points_full=full,
+        hand_all=hand_all,
+        hand_all_offsets=offsets,
+    )
 
 
 def write_arrays(
@@ -350,10 +403,13 @@ def write_arrays(
     object_points_full: np.ndarray,
     objects: Sequence[ObjectEntry],
     extra: dict | None = None,
+    hand_all: np.ndarray | None = None,
+    hand_all_offsets: np.ndarray | None = None,
 ) -> dict:
     """Write in-memory sample arrays in the dataset format (benchmarks, converters).
 
     fields: every name of SAMPLE_FIELDS -> (S, ...) array; object_points_full: (O, M, 3).
+    hand_all / hand_all_offsets: optional grasp pool, (G, 61) and (S + 1,) (module docstring).
     """
     root = Path(root)
     missing = sorted(set(SAMPLE_FIELDS) - set(fields))
@@ -368,6 +424,16 @@ def write_arrays(
             np.save(tmp, arr)
     with atomic_path(root / "objects" / "object_points_full.npy") as tmp:
         np.save(tmp, np.asarray(object_points_full, dtype=np.float32))
+    if (hand_all is None) != (hand_all_offsets is None):
+        raise ValueError("write_arrays: pass hand_all and hand_all_offsets together")
+    if hand_all is not None:
+        off = np.asarray(hand_all_offsets, dtype=np.int64)
+        if len(off) != n + 1 or off[0] != 0 or off[-1] != len(hand_all) or np.any(np.diff(off) < 1):
+            raise ValueError("write_arrays: hand_all_offsets must run 0 … len(hand_all) over S + 1")
+        with atomic_path(root / "samples" / "hand_all.npy") as tmp:
+            np.save(tmp, np.asarray(hand_all, dtype=np.float32))
+        with atomic_path(root / "samples" / "hand_all_offsets.npy") as tmp:
+            np.save(tmp, off)
     index = {
         "format": FORMAT,
         "n_samples": n,
