@@ -286,13 +286,19 @@ def self_penetration_energy(
     return torch.relu(radii[pair_i] + radii[pair_j] - gap).square().sum(dim=-1)
 
 
-def table_energy(*, vertices: torch.Tensor, plane: torch.Tensor) -> torch.Tensor:
-    """Hand below the table n·x + d = 0 (n up): Σ_v relu(−(n·v + d)).
+def table_energy(
+    *, vertices: torch.Tensor, plane: torch.Tensor, margin: float = 0.0
+) -> torch.Tensor:
+    """Hand below the table n·x + d = 0 (n up) raised by margin: Σ_v relu(margin − (n·v + d)).
 
-    vertices: (B, V, 3); plane: (4,) -> (B,)
+    vertices: (B, V, 3); plane: (4,) one plane for all, or (B, 4) one per hand;
+    margin: metres -> (B,)
     """
-    height = vertices @ plane[:3] + plane[3]
-    return torch.relu(-height).sum(dim=-1)
+    if plane.dim() == 1:
+        height = vertices @ plane[:3] + plane[3]
+    else:
+        height = (vertices * plane[:, None, :3]).sum(-1) + plane[:, None, 3]
+    return torch.relu(margin - height).sum(dim=-1)
 
 
 def pose_prior_energy(*, hand_pose: torch.Tensor, prior_pose: torch.Tensor) -> torch.Tensor:

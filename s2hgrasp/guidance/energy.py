@@ -1,0 +1,534 @@
+"""A differentiable grasp energy on hand vertices, from what a user has at test time.
+
+Guided sampling and test-time refinement (GraspTTA, Jiang et al. ICCV 2021;
+DexGraspAnything, Zhong et al. CVPR 2025) move hand parameters down the gradient of a
+physical energy. At test time there is no object mesh: the object is seen only through the
+single-view cloud's object points (and the Global Perception completion, concatenated by the
+caller) and the table plane. This module turns those points into an :class:`ObjectSurface`
+(points with outward normals) and scores hands against it.
+
+Terms (each (B, K): B scenes, K hands per scene; camera-frame metres):
+
+- ``penetration``: Σ over hand vertices of their depth inside the object. A vertex v with
+  nearest surface point p (normal n) is inside when (v − p)·n < 0; its depth is the
+  point-to-plane distance −(v − p)·n (its gradient is −n: it pushes the vertex straight out,
+  and unlike |v − p| it does not over-count between sparse samples). Partial-cloud rule: a
+  vertex farther than ``max_depth`` (default 3 cm) from every object point is never inside:
+  the back of the object is unobserved (the completion covers it only roughly), and a vertex
+  there, seen "behind" the nearest observed point, is usually in free space.
+- ``surface_pull``: the mean distance to the nearest object point of the contact vertices
+  (palm and fingertip zones) that are within ``pull_radius`` of it (DexGraspAnything's
+  contact term: draws nearly touching parts into contact, ignores the rest).
+- ``table``: Σ over vertices of their depth below the table plane raised by ``table_margin``.
+- ``joint_limits``: the hand's anatomical box limits, Σ squared violation (rad²).
+- ``self_penetration``: finger–finger collisions on the skeleton: points along the bones of
+  different fingers closer than ``self_distance`` (default 1.5 cm, about one finger
+  thickness: adjacent fingers of the flat hand are 2 cm apart), Σ (self_distance − d)²;
+  pairs already closer than that in the rest pose are never counted.
+
+Signed distance here is to a point sample, so its magnitude is accurate to about the sample
+spacing (a few mm for 2048 points on a hand-sized object).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import weakref
+
+import torch
+from torch import Tensor
+
+from s2hgrasp.geometry.knn import farthest_point_sample, gather_points, knn_points
+from s2hgrasp.grasps import energy as synth_energy
+from s2hgrasp.hand.params import HAND_DIM, HAND_POSE
+
+__all__ = [
+    "ObjectSurface",
+    "EnergyWeights",
+    "EnergyTerms",
+    "estimate_normals",
+    "object_surface",
+    "signed_distance",
+    "penetration_energy",
+    "surface_pull_energy",
+    "table_energy",
+    "joint_limit_energy",
+    "self_penetration_energy",
+    "grasp_energy",
+    "pull_vertex_ids",
+    "guidance_vertex_ids",
+]
+
+# MANO joint order: 0 wrist, index 1-3, middle 4-6, pinky 7-9, ring 10-12, thumb 13-15;
+# tips (keypoints 16-20): thumb, index, middle, ring, pinky.
+FINGER_CHAINS: dict[str, tuple[int, ...]] = {
+    "index": (1, 2, 3, 17),
+    "middle": (4, 5, 6, 18),
+    "pinky": (7, 8, 9, 20),
+    "ring": (10, 11, 12, 19),
+    "thumb": (13, 14, 15, 16),
+}
+PULL_ZONES: tuple[str, ...] = ("palm", "thumb_3", "index_3", "middle_3", "ring_3", "pinky_3")
+_BONE_STEPS = (0.0, 0.25, 0.5, 0.75)  # skeleton points per bone (plus the fingertip)
+
+
+@dataclasses.dataclass(frozen=True)
+class ObjectSurface:
+    """The object as a point sample with outward normals.
+
+    points: (B, M, 3) float, camera-frame metres (observed ∪ completion points).
+    normals: (B, M, 3) float, unit, pointing out of the object.
+    """
+
+    points: Tensor
+    normals: Tensor
+
+    def __post_init__(self) -> None:
+        if self.points.ndim != 3 or self.points.shape[-1] != 3:
+            raise ValueError(f"points must be (B, M, 3), got {tuple(self.points.shape)}")
+        if self.normals.shape != self.points.shape:
+            raise ValueError(
+                f"normals {tuple(self.normals.shape)} must match points {tuple(self.points.shape)}"
+            )
+
+
+@dataclasses.dataclass
+class EnergyWeights:
+    """Weights and thresholds of :func:`grasp_energy` (plain floats, YAML-configurable).
+
+    pull_radius: metres; contact vertices within it of the object are pulled onto it.
+    table_margin: metres; vertices closer than this to the table (or below it) are penalised.
+    self_distance: metres; skeleton points of different fingers closer than this collide.
+    max_depth: metres; vertices farther than this from every object point are never inside.
+    """
+
+    penetration: float = 1.0
+    surface_pull: float = 10.0
+    table: float = 1.0
+    joint_limits: float = 1.0
+    self_penetration: float = 100.0
+    pull_radius: float = 0.02
+    table_margin: float = 0.0
+    self_distance: float = 0.015
+    max_depth: float = 0.03
+
+
+@dataclasses.dataclass(frozen=True)
+class EnergyTerms:
+    """Every term of :func:`grasp_energy`, (B, K) each, and their weighted sum ``total``."""
+
+    penetration: Tensor
+    surface_pull: Tensor
+    table: Tensor
+    joint_limits: Tensor
+    self_penetration: Tensor
+    total: Tensor
+
+
+# ----------------------------------------------------------------------------------------------
+# The object surface
+# ----------------------------------------------------------------------------------------------
+
+
+def _check_cloud(name: str, x: Tensor) -> None:
+    if not isinstance(x, Tensor) or x.ndim != 3 or x.shape[-1] != 3:
+        shape = tuple(x.shape) if isinstance(x, Tensor) else type(x).__name__
+        raise ValueError(f"{name} must be (B, N, 3), got {shape}")
+
+
+def estimate_normals(
+    points: Tensor, *, k: int = 16, confident_cos: float = 0.3, max_rounds: int = 128
+) -> Tensor:
+    """Unit outward normals of a point sample by local PCA.
+
+    points: (B, M, 3) float, metres; k: neighbours per point (itself included, clamped to M).
+    Returns (B, M, 3) unit normals (no gradient).
+
+    Direction: the eigenvector of the smallest eigenvalue of the covariance of the k nearest
+    neighbours. Orientation, in two steps:
+
+    1. where the direction from the cloud's centroid to the point is clearly along or against
+       the normal (|cos| > ``confident_cos``), the normal is flipped to point away from the
+       centroid; the most confident point of each cloud is always seeded this way;
+    2. the other points (tangent to the centroid direction: the sides of elongated objects,
+       a flat plate) take the sign that agrees with their already oriented neighbours,
+       propagated over the kNN graph for up to ``max_rounds`` rounds; any left (a component
+       with no seed) falls back to the centroid rule.
+
+    Neighbours along the point's normal (|cos| ≥ 0.5 between the offset and the normal) do
+    not vote: on a thin wall they lie on the other face, whose normal is opposite.
+
+    Failure case: concave parts. The inner wall of a bowl or mug, or the inside of a handle,
+    faces the centroid, and step 1 confidently orients it into the material; propagation does
+    not correct confident points. Points on two close sheets (a wall thinner than the kNN
+    neighbourhood) mix both sides in their PCA.
+    """
+    _check_cloud("points", points)
+    B, M, _ = points.shape
+    k = max(3, min(k, M)) if M >= 3 else M
+    if M < 3:
+        raise ValueError(f"need at least 3 points to estimate normals, got {M}")
+    with torch.no_grad():
+        pts = points.detach()
+        idx = knn_points(pts, pts, k).idx  # (B, M, k)
+        nbr = gather_points(pts, idx)  # (B, M, k, 3)
+        centred = nbr - nbr.mean(dim=2, keepdim=True)
+        cov = centred.transpose(-1, -2) @ centred  # (B, M, 3, 3)
+        normals = torch.linalg.eigh(cov.double()).eigenvectors[..., 0].to(pts.dtype)
+
+        radial = torch.nn.functional.normalize(pts - pts.mean(dim=1, keepdim=True), dim=-1)
+        cos = (normals * radial).sum(-1)  # (B, M)
+        sign = torch.where(cos < 0, -1.0, 1.0).to(pts.dtype)
+        resolved = cos.abs() > confident_cos
+        best = cos.abs().argmax(dim=1)  # (B,)
+        resolved[torch.arange(B, device=pts.device), best] = True
+        normals = normals * torch.where(resolved, sign, 1.0).unsqueeze(-1)
+        # Only neighbours near the point's tangent plane vote: a neighbour straight along the
+        # normal is on another sheet (the far side of a thin wall) and faces the other way.
+        offset = torch.nn.functional.normalize(nbr - pts.unsqueeze(2), dim=-1)
+        same_sheet = ((offset * normals.unsqueeze(2)).sum(-1).abs() < 0.5).to(pts.dtype)
+        for _ in range(max_rounds):
+            if bool(resolved.all()):
+                break
+            oriented = normals * resolved.unsqueeze(-1).to(pts.dtype)
+            agree = (gather_points(oriented, idx) * normals.unsqueeze(2)).sum(-1)  # (B, M, k)
+            vote = (agree * same_sheet).sum(-1)
+            newly = ~resolved & (vote.abs() > 1e-6)
+            if not bool(newly.any()):
+                break
+            flip = torch.where(newly & (vote < 0), -1.0, 1.0).to(pts.dtype)
+            normals = normals * flip.unsqueeze(-1)
+            resolved = resolved | newly
+        normals = normals * torch.where(resolved, 1.0, sign).unsqueeze(-1)
+    return normals
+
+
+def object_surface(
+    points: Tensor,
+    *,
+    k: int = 16,
+    max_points: int | None = 2048,
+    generator: torch.Generator | None = None,
+) -> ObjectSurface:
+    """The :class:`ObjectSurface` of object points.
+
+    points: (B, M, 3) float, camera-frame metres: observed object points ∪ completion points.
+    max_points: subsample to at most this many points (None keeps all): farthest point
+    sampling from index 0 by default (deterministic, even coverage), or a random subset drawn
+    with ``generator`` when one is given (faster, reproducible for a seeded generator).
+    k: neighbours for :func:`estimate_normals`.
+    """
+    _check_cloud("points", points)
+    B, M, _ = points.shape
+    if max_points is not None and M > max_points:
+        if generator is None:
+            idx = farthest_point_sample(points, max_points)
+        else:
+            gen_device = generator.device
+            idx = torch.stack(
+                [
+                    torch.randperm(M, generator=generator, device=gen_device)[:max_points]
+                    for _ in range(B)
+                ]
+            ).to(points.device)
+        points = gather_points(points, idx)
+    points = points.detach()
+    return ObjectSurface(points=points, normals=estimate_normals(points, k=k))
+
+
+@dataclasses.dataclass(frozen=True)
+class _Nearest:
+    """Nearest surface point of each query: offset q − p (differentiable in q), normal of p."""
+
+    offset: Tensor  # (B, Q, 3)
+    normal: Tensor  # (B, Q, 3)
+
+    @property
+    def distance(self) -> Tensor:
+        # The epsilon keeps the gradient finite for a query exactly on a sample.
+        return (self.offset.square().sum(-1) + 1e-12).sqrt()
+
+    @property
+    def height(self) -> Tensor:
+        """(v − p)·n: signed point-to-plane distance, negative behind the surface."""
+        return (self.offset * self.normal).sum(-1)
+
+
+def _nearest(query: Tensor, surface: ObjectSurface) -> _Nearest:
+    if query.shape[0] != surface.points.shape[0]:
+        raise ValueError(
+            f"query has {query.shape[0]} scenes, the surface {surface.points.shape[0]}"
+        )
+    idx = knn_points(query, surface.points, 1).idx  # (B, Q, 1)
+    p = gather_points(surface.points, idx)[:, :, 0]
+    n = gather_points(surface.normals, idx)[:, :, 0]
+    return _Nearest(offset=query - p.detach(), normal=n.detach())
+
+
+def signed_distance(query: Tensor, surface: ObjectSurface) -> Tensor:
+    """Signed distance to the sampled surface.
+
+    query: (B, Q, 3) float, metres. Returns (B, Q): distance to the nearest surface point,
+    negative inside, the sign from that point's normal ((q − p)·n < 0 means inside).
+    Differentiable in query.
+    """
+    _check_cloud("query", query)
+    near = _nearest(query, surface)
+    sign = torch.where(near.height.detach() < 0, -1.0, 1.0).to(query.dtype)
+    return sign * near.distance
+
+
+# ----------------------------------------------------------------------------------------------
+# Energy terms: vertices (B, K, V, 3) -> (B, K)
+# ----------------------------------------------------------------------------------------------
+
+
+def _check_vertices(vertices: Tensor) -> tuple[int, int, int]:
+    if not isinstance(vertices, Tensor) or vertices.ndim != 4 or vertices.shape[-1] != 3:
+        shape = tuple(vertices.shape) if isinstance(vertices, Tensor) else type(vertices).__name__
+        raise ValueError(f"vertices must be (B, K, V, 3), got {shape}")
+    B, K, V, _ = vertices.shape
+    return B, K, V
+
+
+def _penetration(near: _Nearest, max_depth: float) -> Tensor:
+    """(B, Q) depth of each query inside the object (0 outside), see the module docstring."""
+    depth = torch.relu(-near.height)
+    valid = near.distance.detach() < max_depth
+    return depth * valid
+
+
+def penetration_energy(
+    vertices: Tensor, surface: ObjectSurface, *, max_depth: float = 0.03
+) -> Tensor:
+    """Σ over vertices of their depth inside the object (metres).
+
+    vertices: (B, K, V, 3) float, camera-frame metres; surface: B scenes.
+    max_depth: metres; a vertex farther than this from every object point is not inside.
+    Returns (B, K). A subsample of the vertices scales the sum by about its share of V.
+    """
+    B, K, V = _check_vertices(vertices)
+    near = _nearest(vertices.reshape(B, K * V, 3), surface)
+    return _penetration(near, max_depth).view(B, K, V).sum(-1)
+
+
+def _pull(distance: Tensor, radius: float) -> Tensor:
+    """distance: (B, K, C) -> (B, K) mean over entries within radius (0 when none)."""
+    near = (distance.detach() < radius).to(distance.dtype)
+    return (distance * near).sum(-1) / near.sum(-1).clamp_min(1.0)
+
+
+def surface_pull_energy(
+    vertices: Tensor, surface: ObjectSurface, *, contact_ids: Tensor, radius: float = 0.02
+) -> Tensor:
+    """Mean distance to the object of the contact vertices within ``radius`` of it (metres).
+
+    vertices: (B, K, V, 3) float; contact_ids: (C,) long indices into the V axis of
+    ``vertices`` (e.g. :func:`pull_vertex_ids`); radius: metres. Returns (B, K); 0 for a hand
+    with no contact vertex within radius.
+    """
+    B, K, _ = _check_vertices(vertices)
+    contact = vertices[:, :, contact_ids]  # (B, K, C, 3)
+    C = contact.shape[2]
+    near = _nearest(contact.reshape(B, K * C, 3), surface)
+    return _pull(near.distance.view(B, K, C), radius)
+
+
+def table_energy(vertices: Tensor, plane: Tensor, *, margin: float = 0.0) -> Tensor:
+    """Σ over vertices of their depth below the table plane raised by ``margin`` (metres).
+
+    vertices: (B, K, V, 3) float; plane: (B, 4) [n, d] with n·x + d = 0, n unit, pointing up
+    (away from the table); margin: metres. Returns (B, K).
+    """
+    B, K, V = _check_vertices(vertices)
+    if plane.shape != (B, 4):
+        raise ValueError(f"plane must be ({B}, 4), got {tuple(plane.shape)}")
+    flat = vertices.reshape(B * K, V, 3)
+    planes = plane.repeat_interleave(K, dim=0)  # (B·K, 4)
+    return synth_energy.table_energy(vertices=flat, plane=planes, margin=margin).view(B, K)
+
+
+def joint_limit_energy(hand_pose: Tensor, limits) -> Tensor:
+    """Σ squared violation of the anatomical joint limits (rad²).
+
+    hand_pose: (B, K, 45) axis-angle; limits: ``hand.joint_limits``
+    (:class:`s2hgrasp.hand.limits.JointLimits`). Returns (B, K); 0 inside the limits.
+    """
+    if hand_pose.ndim != 3 or hand_pose.shape[-1] != 45:
+        raise ValueError(f"hand_pose must be (B, K, 45), got {tuple(hand_pose.shape)}")
+    B, K, _ = hand_pose.shape
+    return limits.penalty(hand_pose.reshape(B * K, 45)).view(B, K)
+
+
+@dataclasses.dataclass(frozen=True)
+class _Skeleton:
+    """Points along the finger bones and the cross-finger pairs to test."""
+
+    bone_a: Tensor  # (S,) long keypoint ids
+    bone_b: Tensor  # (S,) long
+    t: Tensor  # (S,) float position along the bone
+    pair_i: Tensor  # (Q,) long
+    pair_j: Tensor  # (Q,) long
+
+
+_CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _hand_cache(hand) -> dict:
+    try:
+        return _CACHE.setdefault(hand, {})
+    except TypeError:  # not weak-referenceable: no caching
+        return {}
+
+
+def _skeleton_points(joints: Tensor, sk: _Skeleton) -> Tensor:
+    """joints (..., 21, 3) -> (..., S, 3)."""
+    a, b = joints[..., sk.bone_a, :], joints[..., sk.bone_b, :]
+    return a + sk.t.unsqueeze(-1) * (b - a)
+
+
+def _skeleton(hand, *, distance: float, device: torch.device, dtype: torch.dtype) -> _Skeleton:
+    cache = _hand_cache(hand)
+    key = ("skeleton", distance, device, dtype)
+    if key in cache:
+        return cache[key]
+    bone_a, bone_b, ts, finger = [], [], [], []
+    for f, chain in enumerate(FINGER_CHAINS.values()):
+        for parent, child in zip(chain[:-1], chain[1:], strict=True):
+            for t in _BONE_STEPS:
+                bone_a.append(parent)
+                bone_b.append(child)
+                ts.append(t)
+                finger.append(f)
+        bone_a.append(chain[-2])  # the fingertip itself
+        bone_b.append(chain[-1])
+        ts.append(1.0)
+        finger.append(f)
+    sk = _Skeleton(
+        bone_a=torch.tensor(bone_a, device=device),
+        bone_b=torch.tensor(bone_b, device=device),
+        t=torch.tensor(ts, device=device, dtype=dtype),
+        pair_i=torch.zeros(0, dtype=torch.long, device=device),
+        pair_j=torch.zeros(0, dtype=torch.long, device=device),
+    )
+    with torch.no_grad():
+        rest = hand.forward_vector(torch.zeros(1, HAND_DIM, device=hand.device, dtype=hand.dtype))
+        pts = _skeleton_points(rest.joints[0].to(device=device, dtype=dtype), sk)
+    fid = torch.tensor(finger, device=device)
+    i, j = torch.triu_indices(len(ts), len(ts), offset=1, device=device)
+    keep = (fid[i] != fid[j]) & ((pts[i] - pts[j]).norm(dim=-1) >= distance)
+    sk = dataclasses.replace(sk, pair_i=i[keep], pair_j=j[keep])
+    cache[key] = sk
+    return sk
+
+
+def self_penetration_energy(
+    joints: Tensor, vertices: Tensor | None, hand, *, distance: float = 0.015
+) -> Tensor:
+    """Finger–finger collisions: Σ (distance − d)² over skeleton points of different fingers.
+
+    joints: (B, K, 21, 3) keypoints (16 MANO joints, then 5 tips); vertices: (B, K, V, 3) or
+    None, not used by the skeleton test (accepted so that callers can pass the posed hand);
+    hand: the hand layer (for its rest pose); distance: metres, the closest two fingers'
+    bone axes may come (about one finger thickness). Points are taken at 0, ¼, ½, ¾ of each
+    phalanx and at the fingertip; pairs closer than ``distance`` in the rest pose are
+    skipped. Returns (B, K) in m².
+    """
+    del vertices
+    if joints.ndim != 4 or joints.shape[-2:] != (21, 3):
+        raise ValueError(f"joints must be (B, K, 21, 3), got {tuple(joints.shape)}")
+    B, K = joints.shape[:2]
+    sk = _skeleton(hand, distance=distance, device=joints.device, dtype=joints.dtype)
+    centres = _skeleton_points(joints.reshape(B * K, 21, 3), sk)  # (B·K, S, 3)
+    radii = torch.full((centres.shape[1],), distance / 2, dtype=joints.dtype, device=joints.device)
+    e = synth_energy.self_penetration_energy(
+        centres=centres, radii=radii, pair_i=sk.pair_i, pair_j=sk.pair_j
+    )
+    return e.view(B, K)
+
+
+# ----------------------------------------------------------------------------------------------
+# Vertex sets and the full energy
+# ----------------------------------------------------------------------------------------------
+
+
+def pull_vertex_ids(hand) -> Tensor:
+    """(C,) long sorted ids of the pulled contact vertices: the palm and fingertip zones."""
+    zones = hand.contact_zones
+    return torch.unique(torch.cat([zones[name] for name in PULL_ZONES]))
+
+
+def guidance_vertex_ids(hand, *, num_samples: int = 400) -> Tensor:
+    """(V',) long sorted vertex ids for fast guidance: a farthest-point subsample of the rest
+    hand (``num_samples`` vertices, deterministic) ∪ every contact-zone vertex."""
+    cache = _hand_cache(hand)
+    key = ("vertex_ids", num_samples)
+    if key not in cache:
+        with torch.no_grad():
+            rest = hand.forward_vector(
+                torch.zeros(1, HAND_DIM, device=hand.device, dtype=hand.dtype)
+            ).vertices
+            n = min(num_samples, rest.shape[1])
+            fps = farthest_point_sample(rest, n)[0]
+        cache[key] = torch.unique(torch.cat([fps, hand.contact_vertex_ids]))
+    return cache[key]
+
+
+def grasp_energy(
+    H: Tensor,
+    *,
+    hand,
+    surface: ObjectSurface,
+    plane: Tensor,
+    weights: EnergyWeights,
+    vertex_ids: Tensor | None = None,
+) -> EnergyTerms:
+    """Energy of K hands per scene against the scene's object surface and table.
+
+    H: (B, K, 61) camera-frame hand parameters [betas | hand_pose | global_orient | transl];
+    hand: the hand layer; surface: B scenes; plane: (B, 4) table plane, n up;
+    vertex_ids: (V',) long subset of hand vertices to score (None: all; see
+    :func:`guidance_vertex_ids`); pulled contact vertices outside the subset are not pulled.
+    Returns :class:`EnergyTerms`, (B, K) each, differentiable in H.
+    """
+    if not isinstance(H, Tensor) or H.ndim != 3 or H.shape[-1] != HAND_DIM:
+        shape = tuple(H.shape) if isinstance(H, Tensor) else type(H).__name__
+        raise ValueError(f"H must be (B, K, {HAND_DIM}), got {shape}")
+    B, K, _ = H.shape
+    if surface.points.shape[0] != B:
+        raise ValueError(f"H has {B} scenes, the surface {surface.points.shape[0]}")
+    out = hand.forward_vector(H.reshape(B * K, HAND_DIM))
+    verts = out.vertices
+    pull_ids = pull_vertex_ids(hand).to(verts.device)
+    if vertex_ids is not None:
+        vertex_ids = vertex_ids.to(verts.device)
+        verts = verts[:, vertex_ids]
+        contact_pos = torch.nonzero(torch.isin(vertex_ids, pull_ids)).flatten()
+    else:
+        contact_pos = pull_ids
+    V = verts.shape[1]
+    verts = verts.view(B, K, V, 3)
+    joints = out.joints.view(B, K, 21, 3)
+
+    # One nearest-point search serves penetration and pull.
+    near = _nearest(verts.reshape(B, K * V, 3), surface)
+    penetration = _penetration(near, weights.max_depth).view(B, K, V).sum(-1)
+    surface_pull = _pull(near.distance.view(B, K, V)[:, :, contact_pos], weights.pull_radius)
+    table = table_energy(verts, plane, margin=weights.table_margin)
+    joint_limits = joint_limit_energy(H[..., HAND_POSE], hand.joint_limits)
+    self_pen = self_penetration_energy(joints, verts, hand, distance=weights.self_distance)
+    total = (
+        weights.penetration * penetration
+        + weights.surface_pull * surface_pull
+        + weights.table * table
+        + weights.joint_limits * joint_limits
+        + weights.self_penetration * self_pen
+    )
+    return EnergyTerms(
+        penetration=penetration,
+        surface_pull=surface_pull,
+        table=table,
+        joint_limits=joint_limits,
+        self_penetration=self_pen,
+        total=total,
+    )
