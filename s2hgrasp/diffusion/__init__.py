@@ -1,14 +1,15 @@
-"""Diffusion over the 61 hand parameters: normalization, noise schedules, DDIM sampling."""
+"""Diffusion over the 61 hand parameters: normalization, noise schedules, DDIM / DPM-Solver++."""
 
-from s2hgrasp.diffusion.ddim import DDIMSampler, DDIMStepOutput
 from s2hgrasp.diffusion.normalization import HandNormalizer, default_bounds
 from s2hgrasp.diffusion.schedule import NoiseSchedule, make_schedule
+from s2hgrasp.diffusion.solvers import Sampler, StepOutput, make_sampler
 
 __all__ = [
-    "DDIMSampler",
-    "DDIMStepOutput",
     "HandNormalizer",
     "NoiseSchedule",
+    "Sampler",
+    "StepOutput",
     "default_bounds",
+    "make_sampler",
     "make_schedule",
 ]

@@ -1,11 +1,11 @@
-"""DDIM sampler against diffusers' DDIMScheduler and against closed-form denoisers."""
+"""make_sampler("ddim") against plain diffusers' DDIMScheduler and closed-form denoisers."""
 
 import pytest
 import torch
 from diffusers import DDIMScheduler
 
-from s2hgrasp.diffusion.ddim import DDIMSampler
 from s2hgrasp.diffusion.schedule import make_schedule
+from s2hgrasp.diffusion.solvers import make_sampler
 
 
 def _diffusers_scheduler(schedule):
@@ -26,7 +26,7 @@ def _diffusers_scheduler(schedule):
 @pytest.mark.parametrize("eta", [0.0, 0.5, 1.0])
 def test_steps_match_diffusers(steps, eta):
     schedule = make_schedule("cosine", 1000)
-    ours = DDIMSampler(schedule)
+    ours = make_sampler("ddim", schedule)
     ref = _diffusers_scheduler(schedule)
     ours.set_timesteps(steps)
     ref.set_timesteps(steps)
@@ -47,7 +47,7 @@ def test_steps_match_diffusers(steps, eta):
 @pytest.mark.parametrize("eta", [0.0, 1.0])
 def test_point_mass_data_gives_that_point(eta):
     """If the data is a single point mu, the exact x0 predictor is mu and DDIM returns mu."""
-    sampler = DDIMSampler(make_schedule("linear", 1000))
+    sampler = make_sampler("ddim", make_schedule("linear", 1000))
     sampler.set_timesteps(20)
     mu = torch.linspace(-1, 1, 61, dtype=torch.float64)[None].expand(8, 61)
     g = torch.Generator().manual_seed(1)
@@ -64,16 +64,20 @@ def _gaussian_x0(x, t, schedule, mu, s2):
     return mu + (a**0.5) * s2 / var_t * (x - a**0.5 * mu)
 
 
+# Sample sizes stay under 32768 elements, torch's grain size for intra-op threads: on a busy
+# machine the thread hand-offs of larger tensors make these 1000-step loops ten times slower.
+
+
 def test_eta0_gaussian_data_matches_closed_form_map():
     """With data N(mu, s²) and the exact posterior-mean denoiser, each deterministic DDIM step is
     an affine map x_prev − sqrt(ā')mu = c_t (x_t − sqrt(ā)mu) with
     c_t = (sqrt(ā'ā) s² + sqrt((1−ā')(1−ā))) / (ā s² + 1 − ā), so the output is known exactly per
     sample; with many steps its distribution approaches N(mu, s²)."""
     schedule = make_schedule("cosine", 1000)
-    sampler = DDIMSampler(schedule)
+    sampler = make_sampler("ddim", schedule)
     mu, s2 = 0.3, 0.25
     g = torch.Generator().manual_seed(2)
-    xT = torch.randn(20000, 4, generator=g, dtype=torch.float64)
+    xT = torch.randn(8000, 4, generator=g, dtype=torch.float64)
     gaps = []
     for steps in (10, 100, 1000):
         ts = sampler.set_timesteps(steps).tolist()
@@ -88,7 +92,7 @@ def test_eta0_gaussian_data_matches_closed_form_map():
         expected = mu + gain * (xT - a_T**0.5 * mu)
         torch.testing.assert_close(x, expected, rtol=1e-10, atol=1e-10)
         assert float(x.mean()) == pytest.approx(mu, abs=0.01)
-        assert float(x.var()) == pytest.approx(gain**2, rel=0.02)  # x_T ~ N(0, 1)
+        assert float(x.var()) == pytest.approx(gain**2 * float(xT.var()), rel=1e-9)
         gaps.append(abs(gain**2 - s2))
     # The discretisation shrinks the variance a little (Cauchy-Schwarz on c_t); the gap closes
     # as the number of steps grows, and the output law tends to the data's N(mu, s²).
@@ -101,13 +105,13 @@ def test_eta1_gaussian_data_moments():
     follows V' = c_t² V + σ_t² from V = 1, with c_t as above but sqrt(1 − ā' − σ_t²) in place of
     sqrt(1 − ā'); the sampled variance matches it, and it tends to s² with more steps."""
     schedule = make_schedule("cosine", 1000)
-    sampler = DDIMSampler(schedule)
+    sampler = make_sampler("ddim", schedule)
     mu, s2 = -0.5, 0.09
     g = torch.Generator().manual_seed(3)
     gaps = []
     for steps in (20, 200):
         ts = sampler.set_timesteps(steps).tolist()
-        x = torch.randn(20000, 2, generator=g, dtype=torch.float64)
+        x = torch.randn(16000, 2, generator=g, dtype=torch.float64)
         V = 1.0
         for i, t in enumerate(ts):
             a = float(schedule.alphas_cumprod[t])
@@ -126,7 +130,7 @@ def test_eta1_gaussian_data_moments():
 
 
 def test_clip_and_errors():
-    sampler = DDIMSampler(make_schedule("cosine", 100), clip_sample=1.0)
+    sampler = make_sampler("ddim", make_schedule("cosine", 100), clip_sample=1.0)
     sampler.set_timesteps(5)
     x = torch.zeros(2, 3)
     t_last = int(sampler.timesteps[-1])

@@ -1,4 +1,8 @@
-"""DDIM sampler (Song et al. 2021) for x0-predicting denoisers, weight-free.
+"""Reference DDIM sampler (Song et al. 2021) for x0-predicting denoisers, written out by hand.
+
+The slow, obviously-correct reference that the library's sampler
+(``s2hgrasp.diffusion.solvers.make_sampler("ddim", ...)``, backed by diffusers) is tested
+against, step for step.
 
 The S2HGrasp sampling step (paper, sec. 3.3):
 ``H_{t−1} = sqrt(ᾱ_prev) Ĥ_0 + sqrt(1 − ᾱ_prev − σ_t²) ε̂ + σ_t z``, with
@@ -11,8 +15,6 @@ Modelled on diffusers' ``DDIMScheduler`` (``prediction_type="sample"``,
 ``timestep_spacing="trailing"``, ``set_alpha_to_one=True``); a test checks step-for-step
 agreement. "trailing" spacing starts at t = T−1, where ᾱ ≈ 0, so the pure-noise start matches
 the training distribution (diffusers' default "leading" spacing starts at T − T/n).
-The sampler holds no weights and is not an nn.Module; the loop that calls the denoiser lives in
-the model (``S2HGraspNet.sample``).
 """
 
 from __future__ import annotations
