@@ -3,7 +3,8 @@
     python scripts/build_dataset.py --config configs/data/tiny.yaml [--shard K/N] [key=value ...]
 
 Shards are numbered from 0 (K in 0..N-1). The run that finds every scene present merges the
-dataset and prints its card.
+dataset and prints its card. A merged dataset with no sample at all is an error (exit 2, one
+line on stderr saying how many scenes were dropped and why).
 """
 
 from __future__ import annotations
@@ -13,8 +14,32 @@ import sys
 
 from s2hgrasp.config import ConfigError, load_config
 from s2hgrasp.data.builder import build_dataset, parse_shard
-from s2hgrasp.data.card import format_card
+from s2hgrasp.data.card import DatasetCard, format_card
 from s2hgrasp.data.config import BuildConfig
+
+_WHY = {
+    "no_valid_grasp": "every grasp touches the table in that pose (table_clearance={clearance} m"
+    "; {share:.0f}% of (grasp, pose) pairs touch it: synthesize table-aware grasps)",
+    "missing_grasp_file": "no grasp file in {grasps}",
+    "no_visible_view": "no camera view sees enough object and table points",
+}
+
+
+def _empty_message(card: DatasetCard, config: BuildConfig) -> str:
+    """One line: why a merged dataset has no sample (the card's dropped-scene counts)."""
+    fields = {
+        "clearance": config.table_clearance,
+        "share": 100 * card.touching_table_share,
+        "grasps": config.grasps,
+    }
+    reasons = "; ".join(
+        f"{count} {reason}: {_WHY.get(reason, reason).format(**fields)}"
+        for reason, count in card.dropped_scenes.items()
+    )
+    return (
+        f"error: {config.out}: 0 samples: all {card.scenes_total} scenes were dropped "
+        f"({reasons or 'no scenes'})"
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -42,6 +67,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{result.out}: waiting for the other shards before merging")
     else:
         print(format_card(result.card))
+        if result.card.samples == 0:
+            print(_empty_message(result.card, config), file=sys.stderr)
+            return 2
     return 0
 
 
