@@ -30,6 +30,10 @@ class DataConfig:
     ``root`` is a directory written by the dataset builder (``scripts/build_dataset.py``);
     ``split`` picks its split file (View-S2HGD: "view", Object-S2HGD: "object").
     ``batch_size`` is per process: under DDP the effective batch is ``batch_size * world_size``.
+    ``grasps``: the training target of a scene — "closest", the paper's one grasp per scene
+    (the table-clear grasp closest to the object), or "all", a fresh draw from every
+    table-clear grasp of the scene each epoch (many grasps per cloud). Validation always uses
+    the closest one, so validation losses compare across the two.
     """
 
     root: Path = Path("data/built/s2hgd")
@@ -39,6 +43,7 @@ class DataConfig:
     batch_size: int = 60
     val_batch_size: int = 60
     num_workers: int = 0
+    grasps: Literal["closest", "all"] = "closest"
     # Subsets for quick runs and tests; None keeps every sample.
     max_train_samples: int | None = None
     max_val_samples: int | None = None

@@ -347,6 +347,9 @@ def fit(
         epoch = state.epoch
         sampler.set_epoch(epoch)
         sampler.set_start(state.samples_in_epoch)
+        base_set = train_set.dataset if isinstance(train_set, Subset) else train_set
+        if hasattr(base_set, "set_epoch"):  # a new draw from each scene's grasp pool
+            base_set.set_epoch(epoch)
         generator.manual_seed(_loader_seed(cfg.run.seed, env.rank, epoch))
         t0 = time.perf_counter()
         bar = progress_bar(
@@ -565,7 +568,14 @@ def train(cfg: TrainConfig, *, resume: Path | None = None) -> FitResult:
     try:
         d = cfg.data
         train_set = _subset(
-            S2HGDataset(root=d.root, split=d.split, subset=d.train_part), d.max_train_samples
+            S2HGDataset(
+                root=d.root,
+                split=d.split,
+                subset=d.train_part,
+                grasps=d.grasps,
+                seed=cfg.run.seed,
+            ),
+            d.max_train_samples,
         )
         val_set = _subset(
             S2HGDataset(root=d.root, split=d.split, subset=d.val_part), d.max_val_samples
