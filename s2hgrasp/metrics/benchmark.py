@@ -261,3 +261,53 @@ def format_table(rows: list[BenchmarkRow], *, workers: int) -> str:
         for r in rows
     ]
     return "\n".join(lines)
+
+
+@dataclasses.dataclass(frozen=True)
+class SolverRow:
+    """Displacement (cm) over the case's grasps at one ``numSolverIterations`` setting, and
+    the CPU seconds per grasp of the simulation alone (decompositions computed beforehand)."""
+
+    solver_iterations: int
+    mean_cm: float
+    std_cm: float
+    median_cm: float
+    cpu_seconds_per_grasp: float
+    displacements_cm: np.ndarray  # (G,)
+
+
+def compare_solver_iterations(
+    case: BenchmarkCase, *, iterations: tuple[int, ...] = (50, 150)
+) -> list[SolverRow]:
+    """Run the displacement metric on every grasp of ``case`` once per solver setting."""
+    keys: dict[int, tuple[Path, np.ndarray]] = {}
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for obj in case.objects:
+            if id(obj) not in keys:
+                pieces = convex_decomposition(
+                    vertices=obj.vertices, faces=obj.faces, root=Path(tmp)
+                )
+                keys[id(obj)] = (pieces, np.asarray(obj.center_mass, dtype=np.float64))
+        for n in iterations:
+            sim = Simulator(SimulationParams(solver_iterations=n))
+            start = time.process_time()
+            disp = np.array(
+                [
+                    sim.displacement(
+                        hand_vertices=case.hand_vertices[g],
+                        hand_faces=case.hand_faces,
+                        pieces_obj=keys[id(obj)][0],
+                        center_of_mass=keys[id(obj)][1],
+                        gravity=np.array([0.0, 0.0, -9.8]),
+                    )
+                    for g, obj in enumerate(case.objects)
+                ]
+            )
+            cpu = (time.process_time() - start) / len(disp)
+            sim.close()
+            cm = disp * 100.0
+            rows.append(
+                SolverRow(n, float(cm.mean()), float(cm.std()), float(np.median(cm)), cpu, cm)
+            )
+    return rows

@@ -1,6 +1,6 @@
 """Simulation displacement: does the object stay in the hand under gravity? (GraspTTA protocol)
 
-The protocol of DESIGN.md "Metrics" item 3, as in GraspTTA / ObMan evaluation:
+Metric 3 of the protocol, as in GraspTTA / ObMan evaluation:
 
 - pybullet in DIRECT mode, no table;
 - the hand is static (mass 0), one concave triangle mesh
@@ -9,6 +9,10 @@ The protocol of DESIGN.md "Metrics" item 3, as in GraspTTA / ObMan evaluation:
   decomposition, lateral friction 3, restitution 0.5;
 - time step 1/240 s, 35 steps, gravity 9.8 m/s² (by default along −z; callers with a table
   pass −9.8 × the table normal);
+- 150 constraint-solver iterations per step (``numSolverIterations``), as GraspTTA's
+  ``metric/simulate.py`` sets, instead of pybullet's default 50; on 30 synthesized
+  table-aware grasps the mean displacement is 0.63 cm at 150 against 0.67 cm at 50 (7 of
+  30 grasps change by over 1 mm, at most 6 mm), for the same ~50 ms of CPU per grasp;
 - displacement = |p_after − p_before| of the object body's base position. The base frame is
   put at the object's centre of mass (the volume centroid of the watertight mesh, from
   trimesh's ``center_mass``), so the number is the displacement of the centre of mass.
@@ -100,10 +104,12 @@ class VhacdParams:
 
 @dataclasses.dataclass(frozen=True)
 class SimulationParams:
-    """The protocol's constants (DESIGN.md "Metrics" item 3)."""
+    """The protocol's constants (metric 3). solver_iterations: pybullet's
+    ``numSolverIterations`` per step, GraspTTA's 150 (pybullet's default is 50)."""
 
     time_step_s: float = 1.0 / 240.0
     steps: int = 35
+    solver_iterations: int = 150
     object_mass_kg: float = 1.0
     hand_friction: float = 3.0
     object_friction: float = 3.0
@@ -209,7 +215,11 @@ class Simulator:
         """
         c, prm = self.client, self.params
         pb.resetSimulation(physicsClientId=c)
-        pb.setPhysicsEngineParameter(fixedTimeStep=prm.time_step_s, physicsClientId=c)
+        pb.setPhysicsEngineParameter(
+            fixedTimeStep=prm.time_step_s,
+            numSolverIterations=prm.solver_iterations,
+            physicsClientId=c,
+        )
         pb.setGravity(*np.asarray(gravity, dtype=float).tolist(), physicsClientId=c)
 
         hand_shape = pb.createCollisionShape(

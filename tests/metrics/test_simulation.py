@@ -83,3 +83,28 @@ def test_decomposition_is_cached_on_disk_and_silent(isolated_cache, capfd):
     axis = np.array([[0.0, 0.0, z] for z in np.linspace(-0.04, 0.04, 5)])
     for p in pieces:
         assert not trimesh.convex.convex_hull(p).contains(axis).any()
+
+
+@pytest.mark.parametrize("iterations", [SimulationParams().solver_iterations, 50])
+def test_solver_iterations_reach_pybullet(isolated_cache, iterations):
+    import pybullet as pb
+
+    from s2hgrasp.metrics.simulation import Simulator
+
+    assert SimulationParams().solver_iterations == 150  # GraspTTA's metric/simulate.py
+    obj = sphere(0.03, subdivisions=2)
+    hand = box((0.08, 0.02, 0.09), centre=(0.0, 0.5, 0.0))
+    sim = Simulator(SimulationParams(solver_iterations=iterations))
+    try:
+        moved = sim.displacement(
+            hand_vertices=hand.vertices,
+            hand_faces=hand.faces,
+            pieces_obj=convex_decomposition(vertices=obj.vertices, faces=obj.faces),
+            center_of_mass=np.zeros(3),
+            gravity=np.array([0.0, 0.0, -G]),
+        )
+        used = pb.getPhysicsEngineParameters(physicsClientId=sim.client)["numSolverIterations"]
+    finally:
+        sim.close()
+    assert used == iterations
+    assert moved * 100 == pytest.approx(EULER_CM, rel=0.01)  # free fall: no contact to solve
