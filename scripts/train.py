@@ -15,8 +15,10 @@ from __future__ import annotations
 import argparse
 import sys
 
+from s2hgrasp.cli import check_config_file, check_input_file, main_wrapper
 
-def main(argv: list[str] | None = None) -> int:
+
+def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--config", help="YAML config (configs/*.yaml)")
     parser.add_argument(
@@ -27,26 +29,27 @@ def main(argv: list[str] | None = None) -> int:
         help="continue: from PATH, or (no value) from the run directory's ckpt_last.pt",
     )
     parser.add_argument("overrides", nargs="*", help="key=value overrides, e.g. run.seed=3")
-    args = parser.parse_args(argv)
+    return parser
+
+
+@main_wrapper("train.py", extra=(FloatingPointError,))
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
     if args.resume not in (None, "auto") and "=" in args.resume:
         # "--resume key=value": argparse took the first override for the optional path.
         args.overrides.insert(0, args.resume)
         args.resume = "auto"
-    try:
-        from s2hgrasp.config import ConfigError
-        from s2hgrasp.engine.train import resolve_run, train
+    # Cheap checks first: torch takes seconds to import.
+    if args.config is not None:
+        check_config_file(args.config)
+    if args.resume not in (None, "auto"):
+        check_input_file(args.resume, what="checkpoint")
+    from s2hgrasp.engine.train import resolve_run, train
 
-        try:
-            cfg, resume = resolve_run(
-                config=args.config, resume=args.resume, overrides=tuple(args.overrides)
-            )
-            result = train(cfg, resume=resume)
-        except (ConfigError, ValueError, FileNotFoundError, FloatingPointError) as exc:
-            print(f"train.py: error: {str(exc).splitlines()[0]}", file=sys.stderr)
-            return 2
-    except KeyboardInterrupt:
-        print("train.py: interrupted", file=sys.stderr)
-        return 130
+    cfg, resume = resolve_run(
+        config=args.config, resume=args.resume, overrides=tuple(args.overrides)
+    )
+    result = train(cfg, resume=resume)
     if result.is_main:
         print(
             f"done: epoch {result.state.epoch}, step {result.state.step}, {result.last_checkpoint}"

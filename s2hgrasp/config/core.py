@@ -172,6 +172,11 @@ def load_config(
     return from_dict(cls, data)
 
 
+def read_config_file(path: str | Path) -> dict[str, Any]:
+    """The nested dict of a YAML config file, its ``_base_`` chain merged (keys not checked)."""
+    return _read_yaml(Path(path))
+
+
 def _read_yaml(path: Path, _seen: tuple[Path, ...] = ()) -> dict[str, Any]:
     if not path.is_file():
         raise ConfigError(f"config file {path} does not exist")

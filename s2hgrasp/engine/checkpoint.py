@@ -13,9 +13,16 @@ reads it: loading a checkpoint never executes pickled code.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+import json
+import os
 import random
-from collections.abc import Callable
+import re
+import socket
+import sys
+import time
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -163,6 +170,197 @@ def read_checkpoint(path: str | Path) -> Checkpoint:
         metrics=payload["metrics"],
         accumulators=payload.get("accumulators", []),
     )
+
+
+def is_model_only(ckpt: Checkpoint) -> bool:
+    """True for a model-only export (:func:`export_checkpoint`): no optimizer state to resume."""
+    return ckpt.optimizer is None or ckpt.scheduler is None
+
+
+# The sections of a config that decide the network's shape: a resumed run must match them.
+MODEL_SECTIONS = ("arch", "baseline", "model")
+
+
+def _flatten(data: Any, prefix: str) -> dict[str, Any]:
+    if isinstance(data, dict):
+        out: dict[str, Any] = {}
+        for k, v in data.items():
+            out.update(_flatten(v, f"{prefix}.{k}" if prefix else str(k)))
+        return out
+    return {prefix: data}
+
+
+def check_resumable(ckpt: Checkpoint, *, path: str | Path, config: Any) -> None:
+    """Raise a one-line ``ValueError`` when the run ``config`` cannot resume from ``ckpt``.
+
+    A model-only export has no optimizer / scheduler / RNG state. A checkpoint whose model
+    sections (``arch``, ``baseline``, ``model``) differ from the run's would load the wrong
+    weights; the message names each differing key as ``key checkpoint != run``. config: None
+    checks only the first.
+    """
+    if is_model_only(ckpt):
+        raise ValueError(
+            f"{path} is a model-only export; it cannot resume training: start a new run "
+            f"with init_from={path} to copy its pre-trained parts (s2hgrasp: encoder and GSP), "
+            "or resume from the run's own ckpt_last.pt"
+        )
+    if config is None:
+        return
+    run = config_to_dict(config) if not isinstance(config, dict) else config
+    theirs, ours = {}, {}
+    for section in MODEL_SECTIONS:
+        if section in run or section in ckpt.config:
+            theirs.update(_flatten(ckpt.config.get(section), section))
+            ours.update(_flatten(run.get(section), section))
+    missing = object()
+    diffs = [
+        f"{k} {theirs.get(k, 'absent')!s} != {ours.get(k, 'absent')!s}"
+        for k in sorted(set(theirs) | set(ours))
+        if theirs.get(k, missing) != ours.get(k, missing)
+    ]
+    if diffs:
+        shown = ", ".join(diffs[:6]) + (f", ... ({len(diffs)} keys)" if len(diffs) > 6 else "")
+        raise ValueError(f"{path}: the checkpoint's model config differs from this run's: {shown}")
+
+
+# -- the run directory: one writer at a time, no temporary files left behind ----------------
+
+LOCK_NAME = "train.lock"
+# The temporary names s2hgrasp.io.atomic_path gives the run files (".ckpt_last.k3j_x9ab.tmp.pt").
+_RUN_TEMP = re.compile(
+    r"^\.(ckpt_last|ckpt_epoch\d+|config|metrics)\.[A-Za-z0-9_]+\.tmp\.(pt|yaml|jsonl)$"
+)
+# A lock file that is still empty this long after it was created was left by a killed writer.
+_EMPTY_LOCK_GRACE_S = 30.0
+
+
+class RunDirInUse(OSError):
+    """Another live process holds the run directory's lock."""
+
+
+@dataclasses.dataclass(frozen=True)
+class RunLock:
+    """A held run-directory lock: the file and what it says."""
+
+    path: Path
+    pid: int
+    host: str
+    token: str
+
+
+def _pid_alive(pid: int) -> bool:
+    if pid <= 0:
+        return False
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # alive, owned by another user
+        return True
+    return True
+
+
+def _read_lock(path: Path) -> dict[str, Any] | None:
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    return data if isinstance(data, dict) and isinstance(data.get("pid"), int) else None
+
+
+def acquire_run_lock(run_dir: str | Path) -> RunLock:
+    """Take ``run_dir/train.lock`` (created with O_CREAT | O_EXCL, holding pid, host, start).
+
+    A lock held by a live process raises :class:`RunDirInUse` naming it; a lock of a process
+    that no longer exists on this host is taken over, with a note on stderr. A lock written by
+    another host cannot be checked and is never taken over.
+    """
+    run_dir = Path(run_dir)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    path = run_dir / LOCK_NAME
+    host = socket.gethostname()
+    token = os.urandom(8).hex()
+    record = {
+        "pid": os.getpid(),
+        "host": host,
+        "started": time.strftime("%Y-%m-%d %H:%M:%S"),
+        "token": token,
+    }
+    for _ in range(5):
+        try:
+            fd = os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+        except FileExistsError:
+            held = _read_lock(path)
+            if held is None:
+                try:
+                    age = time.time() - path.stat().st_mtime
+                except FileNotFoundError:
+                    continue  # released meanwhile
+                if age < _EMPTY_LOCK_GRACE_S:
+                    raise RunDirInUse(
+                        f"run directory {run_dir} is being locked by another process ({path})"
+                    ) from None
+                print(f"note: {path} is unreadable; taking it over", file=sys.stderr)
+            elif held.get("host") == host and not _pid_alive(held["pid"]):
+                print(
+                    f"note: taking over the lock of {run_dir} left by pid {held['pid']}, "
+                    f"which is gone (started {held.get('started', '?')})",
+                    file=sys.stderr,
+                )
+            else:
+                where = "" if held.get("host") == host else f" on host {held.get('host')}"
+                raise RunDirInUse(
+                    f"run directory {run_dir} is in use by pid {held['pid']}{where} "
+                    f"(started {held.get('started', '?')}); wait for it, or remove {path} "
+                    "if that run is gone"
+                ) from None
+            # Stale: remove it, then race for it again (O_EXCL picks one winner).
+            path.unlink(missing_ok=True)
+            continue
+        with os.fdopen(fd, "w") as fh:
+            fh.write(json.dumps(record) + "\n")
+        return RunLock(path=path, pid=record["pid"], host=host, token=token)
+    raise RunDirInUse(f"run directory {run_dir}: could not take {path}")
+
+
+def release_run_lock(lock: RunLock) -> None:
+    """Remove the lock file if it is still this lock (not one taken over since)."""
+    held = _read_lock(lock.path)
+    if held is not None and held.get("token") == lock.token:
+        lock.path.unlink(missing_ok=True)
+
+
+@contextlib.contextmanager
+def run_dir_lock(run_dir: str | Path, *, enabled: bool = True) -> Iterator[RunLock | None]:
+    """Hold the run directory's lock for the ``with`` block (released on any exit).
+
+    enabled: False on DDP ranks other than 0, which take no lock (yields None).
+    """
+    if not enabled:
+        yield None
+        return
+    lock = acquire_run_lock(run_dir)
+    try:
+        yield lock
+    finally:
+        release_run_lock(lock)
+
+
+def remove_stale_temp_files(run_dir: str | Path) -> list[Path]:
+    """Delete the temporary files a killed writer left in ``run_dir`` (only the names that
+    :func:`s2hgrasp.io.atomic_path` gives checkpoints, config and log); returns them.
+
+    Call it only while holding the run directory's lock, so that no live writer is robbed.
+    """
+    run_dir = Path(run_dir)
+    if not run_dir.is_dir():
+        return []
+    removed = []
+    for entry in sorted(run_dir.iterdir()):
+        if _RUN_TEMP.match(entry.name) and entry.is_file() and not entry.is_symlink():
+            entry.unlink(missing_ok=True)
+            removed.append(entry)
+    return removed
 
 
 def export_checkpoint(src: str | Path, dst: str | Path, *, half: bool = False) -> Path:

@@ -85,12 +85,25 @@ def read_log(path: str | Path) -> list[dict[str, Any]]:
     return records
 
 
-def truncate_log(path: str | Path, *, step: int) -> None:
-    """Keep only the records with ``step <= step`` (atomically); no file is fine."""
+def truncate_log(path: str | Path, *, step: int, epoch: int | None = None) -> None:
+    """Keep only what a run had logged when its checkpoint at ``step`` / ``epoch`` was taken.
+
+    Drops the records with a later step and, when ``epoch`` (epochs completed) is given, the
+    "epoch" and "val" records of later epochs: a checkpoint taken at the last step of an epoch
+    (``ckpt_every_steps``) comes before that epoch's end-of-epoch records, which the resumed
+    run writes again. Rewritten atomically; no file is fine.
+    """
     path = Path(path)
     if not path.is_file():
         return
-    kept = [r for r in read_log(path) if int(r.get("step", 0)) <= step]
+
+    def keep(r: dict[str, Any]) -> bool:
+        if int(r.get("step", 0)) > step:
+            return False
+        late = epoch is not None and int(r.get("epoch", 0)) > epoch
+        return not (late and r.get("kind") in ("epoch", "val"))
+
+    kept = [r for r in read_log(path) if keep(r)]
     atomic_write_text(path, "".join(json.dumps(r) + "\n" for r in kept))
 
 

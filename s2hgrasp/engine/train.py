@@ -38,12 +38,18 @@ import torch
 from torch import nn
 from torch.utils.data import DataLoader, Dataset, Subset
 
+from s2hgrasp.cli import check_writable_dir
 from s2hgrasp.config import ConfigError, load_config, save_config
 from s2hgrasp.engine.checkpoint import (
+    RunDirInUse,
     TrainState,
+    acquire_run_lock,
     capture_rng,
+    check_resumable,
     load_matching_weights,
     read_checkpoint,
+    release_run_lock,
+    remove_stale_temp_files,
     restore_rng,
     save_checkpoint,
 )
@@ -61,6 +67,7 @@ from s2hgrasp.engine.distributed import (
     ShardSampler,
     all_reduce_sums,
     barrier,
+    broadcast_object,
     gather_objects,
     seed_everything,
     setup_distributed,
@@ -240,12 +247,62 @@ def fit(
         numbers ``validator`` returns (the quick grasp metrics).
     resume: a checkpoint of this run to continue from exactly (model, optimizer, scheduler,
         RNG states, epoch and position in the epoch).
+
+    The run directory is locked for the whole call (``train.lock``, taken by rank 0): a second
+    run into the same directory fails with :class:`RunDirInUse`. Temporary files that a killed
+    checkpoint write left there are removed at the start.
     stage_forward: how a step computes losses, ``(model, batch) -> losses``; ``model(batch)``
         if None. Under DDP it becomes the wrapped module's forward.
     find_unused_parameters: passed to DDP (a stage that trains only part of the model).
     collate_fn: the DataLoader's (``collate_samples`` for the S2HGD dataset).
     """
     env = env if env is not None else DistEnv()
+    lock = _lock_run_dir(run_dir_of(cfg), env)
+    try:
+        return _fit(
+            cfg=cfg,
+            model=model,
+            train_set=train_set,
+            env=env,
+            val_set=val_set,
+            validator=validator,
+            resume=resume,
+            stage_forward=stage_forward,
+            find_unused_parameters=find_unused_parameters,
+            collate_fn=collate_fn,
+        )
+    finally:
+        if lock is not None:
+            release_run_lock(lock)
+
+
+def _lock_run_dir(run_dir: Path, env: DistEnv) -> Any:
+    """Rank 0 takes the run directory's lock; every rank learns whether it got it."""
+    lock, error = None, None
+    if env.is_main:
+        try:
+            lock = acquire_run_lock(run_dir)
+        except RunDirInUse as exc:
+            error = str(exc)
+    error = broadcast_object(error, env)
+    if error is not None:
+        raise RunDirInUse(error)
+    return lock
+
+
+def _fit(
+    *,
+    cfg: EngineSections,
+    model: nn.Module,
+    train_set: Dataset,
+    env: DistEnv,
+    val_set: Dataset | None,
+    validator: Validator | None,
+    resume: str | Path | None,
+    stage_forward: StageForward | None,
+    find_unused_parameters: bool,
+    collate_fn: Callable[[list[Any]], Any] | None,
+) -> FitResult:
     run_dir = run_dir_of(cfg)
     _configure_torch(cfg, env)
     seed_everything(cfg.run.seed + env.rank)
@@ -258,6 +315,7 @@ def fit(
     acc = _Accumulators()
     if resume is not None:
         ckpt = read_checkpoint(resume)
+        check_resumable(ckpt, path=resume, config=cfg)
         model.load_state_dict(ckpt.model)
         optimizer.load_state_dict(ckpt.optimizer)
         scheduler.load_state_dict(ckpt.scheduler)
@@ -277,9 +335,11 @@ def fit(
     last_ckpt = run_dir / "ckpt_last.pt"
     if env.is_main:
         run_dir.mkdir(parents=True, exist_ok=True)
+        for path in remove_stale_temp_files(run_dir):
+            print(f"removed {path} (left by a killed checkpoint write)")
         save_config(cfg, run_dir / "config.yaml")
         if resume is not None:
-            truncate_log(run_dir / "metrics.jsonl", step=state.step)
+            truncate_log(run_dir / "metrics.jsonl", step=state.step, epoch=state.epoch)
         else:  # a fresh run: a log left by an attempt killed before its first checkpoint
             (run_dir / "metrics.jsonl").unlink(missing_ok=True)
     log = MetricsLogger(
@@ -512,7 +572,8 @@ def resolve_run(
     config: a YAML file (``configs/*.yaml``). resume: None (a new run), ``"auto"`` (continue
     from the run directory's ``ckpt_last.pt`` when there is one, else start) or a checkpoint
     path (the config is then the checkpoint's; ``config`` must be None). A new run refuses a
-    run directory that already holds a checkpoint.
+    run directory that already holds a checkpoint; a resume refuses a model-only export and a
+    checkpoint whose model config differs from the run's; the run directory must be writable.
     """
     if resume is not None and resume != "auto":
         if config is not None:
@@ -520,17 +581,24 @@ def resolve_run(
                 "give --config or --resume PATH, not both (the checkpoint holds its config)"
             )
         ckpt = read_checkpoint(resume)
+        check_resumable(ckpt, path=resume, config=None)  # a model-only export: say so first
         try:
             cfg = config_from_dict(TrainConfig, ckpt.config, overrides)
         except ConfigError as exc:
             raise ConfigError(f"checkpoint {resume}: {exc}") from None
+        check_resumable(ckpt, path=resume, config=cfg)
+        check_writable_dir(run_dir_of(cfg), what="run directory")
         return cfg, Path(resume)
     if config is None:
         raise ValueError("--config is required (or --resume PATH)")
     cfg = load_config(TrainConfig, config, overrides)
+    check_writable_dir(run_dir_of(cfg), what="run directory")
     last = run_dir_of(cfg) / "ckpt_last.pt"
     if resume == "auto":
-        return cfg, last if last.is_file() else None
+        if not last.is_file():
+            return cfg, None
+        check_resumable(read_checkpoint(last), path=last, config=cfg)
+        return cfg, last
     if last.is_file():
         raise ValueError(
             f"{run_dir_of(cfg)} already holds a run; pass --resume to continue it or set run.name"
@@ -561,6 +629,7 @@ def train(cfg: TrainConfig, *, resume: Path | None = None) -> FitResult:
     from s2hgrasp.data.dataset import S2HGDataset, collate_samples
     from s2hgrasp.engine.quick_metrics import QuickGraspMetrics
     from s2hgrasp.models.baselines import build_from_config, init_weights_for
+    from s2hgrasp.sampling import is_grasp_generator
 
     if cfg.stage == "gsp_pretrain" and cfg.arch != "s2hgrasp":
         raise ValueError(f"stage gsp_pretrain is only for arch s2hgrasp, not {cfg.arch}")
@@ -604,7 +673,7 @@ def train(cfg: TrainConfig, *, resume: Path | None = None) -> FitResult:
         if (
             not pretrain
             and cfg.run.val_metric_scenes > 0
-            and getattr(model, "generates_grasps", True)
+            and is_grasp_generator(model)
         ):
             validator = QuickGraspMetrics(
                 val_set,
