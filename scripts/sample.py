@@ -1,4 +1,4 @@
-"""Sample grasps for one real capture: a point cloud or a depth image (issue 8, item 1).
+"""Sample grasps for one real capture: a point cloud or a depth image.
 
     python scripts/sample.py --input FILE [--checkpoint CKPT] [--num K] --out DIR
         [--intrinsics fx,fy,cx,cy | --intrinsics camera.json] [--units mm]
@@ -8,7 +8,9 @@ FILE: a cloud (.ply, .pcd, .xyz, .npy, .npz) in camera-frame metres (OpenCV axes
 image (16-bit .png in mm, .npy in m) with --intrinsics. ``key=value`` overrides reach every
 field of ``s2hgrasp.capture.pipeline.SampleConfig`` (e.g. ``preprocess.cluster_eps=0.015``).
 DIR receives grasp_NNN.obj, grasps.json, cloud.npz, scene.png and viewer.html, all at once at
-the end. Bad input exits with status 2 and one line on stderr, and writes nothing.
+the end, and a .s2hgrasp-sample marker. An existing DIR is replaced only with --overwrite, and
+only when sample.py wrote it (then only its own files are replaced). Bad input exits with
+status 2 and one line on stderr, and writes nothing.
 """
 
 from __future__ import annotations
@@ -16,8 +18,16 @@ from __future__ import annotations
 import argparse
 import sys
 
+from s2hgrasp.cli import (
+    check_config_file,
+    check_input_file,
+    check_writable_dir,
+    fail,
+    main_wrapper,
+)
 
-def main(argv: list[str] | None = None) -> int:
+
+def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--input", required=True, help="point cloud or depth image file")
     parser.add_argument("--out", required=True, help="output folder (created)")
@@ -33,27 +43,48 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--config", help="YAML file of SampleConfig fields")
     parser.add_argument("--overwrite", action="store_true", help="replace a non-empty --out")
     parser.add_argument("overrides", nargs="*", help="key=value overrides of SampleConfig")
-    args = parser.parse_args(argv)
-    try:
-        from s2hgrasp.capture.pipeline import SampleConfig, sample_capture
-        from s2hgrasp.config import load_config
+    return parser
 
-        cfg = load_config(SampleConfig, args.config, args.overrides)
-        for name in ("num", "steps", "eta", "seed"):
-            if getattr(args, name) is not None:
-                setattr(cfg, name, getattr(args, name))
-        done = sample_capture(
-            input_path=args.input,
-            out_dir=args.out,
-            checkpoint=args.checkpoint,
-            units=args.units,
-            intrinsics=args.intrinsics,
-            config=cfg,
-            overwrite=args.overwrite,
-        )
-    except (ValueError, OSError) as exc:  # InputError and ConfigError are ValueErrors
-        print(f"sample.py: error: {' '.join(str(exc).split())}", file=sys.stderr)
-        return 2
+
+def _check_args(args: argparse.Namespace) -> None:
+    """What can be checked before torch is imported (seconds): files, --out, numbers."""
+    from s2hgrasp.io import SAMPLE_OUTPUTS
+
+    check_input_file(args.input, what="--input")
+    if args.checkpoint is not None:
+        check_input_file(args.checkpoint, what="--checkpoint")
+    if args.intrinsics is not None and args.intrinsics.lower().endswith(".json"):
+        check_input_file(args.intrinsics, what="--intrinsics")
+    if args.config is not None:
+        check_config_file(args.config)
+    for name in ("num", "steps"):
+        value = getattr(args, name)
+        if value is not None and value < 1:
+            fail(f"--{name} must be at least 1, got {value}")
+    SAMPLE_OUTPUTS.check(args.out, overwrite=args.overwrite)
+    check_writable_dir(args.out)
+
+
+@main_wrapper("sample.py")
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    _check_args(args)
+    from s2hgrasp.capture.pipeline import SampleConfig, sample_capture
+    from s2hgrasp.config import load_config
+
+    cfg = load_config(SampleConfig, args.config, args.overrides)
+    for name in ("num", "steps", "eta", "seed"):
+        if getattr(args, name) is not None:
+            setattr(cfg, name, getattr(args, name))
+    done = sample_capture(
+        input_path=args.input,
+        out_dir=args.out,
+        checkpoint=args.checkpoint,
+        units=args.units,
+        intrinsics=args.intrinsics,
+        config=cfg,
+        overwrite=args.overwrite,
+    )
     s = done.scene.stats
     print(
         f"object {s.object_points} points, table {s.table_points_near_object} points "

@@ -24,6 +24,7 @@ from s2hgrasp.engine.config import TrainConfig
 from s2hgrasp.models.s2hgrasp_net import S2HGraspConfig, build_model
 from s2hgrasp.models.synthetic import tiny_model_config
 from s2hgrasp.pretrained import SHIPPED_CHECKPOINT
+from s2hgrasp.sampling import SamplingConfig
 
 REPO = Path(__file__).parents[1]
 EXAMPLE = REPO / "data" / "examples" / "duck_on_table.ply"
@@ -75,7 +76,7 @@ def test_full_run_on_the_example_cloud_writes_every_output(tmp_path, checkpoint)
     assert r.stderr == "" and "3 grasps" in r.stdout
     names = sorted(p.name for p in out.iterdir())
     expected = ["cloud.npz", "grasp_000.obj", "grasp_001.obj", "grasp_002.obj", "grasps.json"]
-    assert names == sorted(expected + ["scene.png", "viewer.html"])
+    assert names == sorted(expected + ["scene.png", "viewer.html", ".s2hgrasp-sample"])
     assert _leftovers(tmp_path) == []
     record = json.loads((out / "grasps.json").read_text())
     cloud = np.load(out / "cloud.npz")
@@ -105,7 +106,7 @@ def test_full_run_on_the_example_cloud_writes_every_output(tmp_path, checkpoint)
 
 
 def test_depth_image_gives_the_same_cloud_and_grasps(tmp_path, model):
-    cfg = SampleConfig(num=2, steps=4, seed=7, render_png=False)
+    cfg = SampleConfig(num=2, sampling=SamplingConfig(steps=4), seed=7, render_png=False)
     a = sample_capture(input_path=EXAMPLE, out_dir=tmp_path / "a", model=model, config=cfg)
     b = sample_capture(
         input_path=DEPTH, intrinsics=INTRINSICS, out_dir=tmp_path / "b", model=model, config=cfg
@@ -113,7 +114,7 @@ def test_depth_image_gives_the_same_cloud_and_grasps(tmp_path, model):
     np.testing.assert_array_equal(a.scene.points, b.scene.points)
     np.testing.assert_array_equal(a.scene.table_plane, b.scene.table_plane)
     np.testing.assert_array_equal(a.grasps.hand, b.grasps.hand)
-    other = SampleConfig(num=2, steps=4, seed=8, render_png=False)
+    other = SampleConfig(num=2, sampling=SamplingConfig(steps=4), seed=8, render_png=False)
     c = sample_capture(input_path=EXAMPLE, out_dir=tmp_path / "c", model=model, config=other)
     assert not np.allclose(a.grasps.hand, c.grasps.hand)  # the seed is what fixed them
 
@@ -186,7 +187,7 @@ def test_bad_input_one_line_nonzero_and_nothing_written(tmp_path, checkpoint, sc
 def test_mm_cloud_with_units_mm_runs_like_the_metres_cloud(tmp_path, model):
     cloud = read_example()
     np.save(tmp_path / "mm.npy", (cloud * 1000.0).astype(np.float32))
-    cfg = SampleConfig(num=1, steps=2, render_png=False)
+    cfg = SampleConfig(num=1, sampling=SamplingConfig(steps=2), render_png=False)
     mm = sample_capture(
         input_path=tmp_path / "mm.npy", units="mm", out_dir=tmp_path / "a", model=model, config=cfg
     )
@@ -202,24 +203,76 @@ def test_failure_while_writing_leaves_nothing(tmp_path, model, monkeypatch):
 
     monkeypatch.setattr("s2hgrasp.viz.html_viewer.write_viewer", broken_viewer)
     out = tmp_path / "run"
-    cfg = SampleConfig(num=1, steps=2, render_png=False)
+    cfg = SampleConfig(num=1, sampling=SamplingConfig(steps=2), render_png=False)
     with pytest.raises(OSError, match="disk full"):
         pipeline.sample_capture(input_path=EXAMPLE, out_dir=out, model=model, config=cfg)
     assert list(tmp_path.iterdir()) == []
 
 
+def _argv(checkpoint, out, num="1"):
+    return ["--input", str(EXAMPLE), "--checkpoint", str(checkpoint), "--out", str(out), "--num",
+            num, *STEPS, "render_png=false"]  # fmt: skip
+
+
 def test_existing_output_folder_needs_overwrite(tmp_path, checkpoint, script, capsys):
     out = tmp_path / "run"
-    out.mkdir()
-    (out / "keep.txt").write_text("mine")
-    argv = ["--input", str(EXAMPLE), "--checkpoint", str(checkpoint), "--out", str(out), "--num",
-            "1", *STEPS, "render_png=false"]  # fmt: skip
+    argv = _argv(checkpoint, out, num="3")
+    assert script.main(argv) == 0
+    capsys.readouterr()
+    (out / "notes.txt").write_text("mine")
     assert script.main(argv) == 2
-    assert "pass --overwrite" in capsys.readouterr().err
-    assert (out / "keep.txt").read_text() == "mine"
-    assert script.main([*argv, "--overwrite"]) == 0
-    assert not (out / "keep.txt").exists() and (out / "grasp_000.obj").is_file()
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "pass --overwrite" in err
+    assert (out / "grasp_002.obj").is_file()
+    # --overwrite replaces sample.py's own files (3 grasps -> 1) and keeps the user's file.
+    assert script.main([*_argv(checkpoint, out, num="1"), "--overwrite"]) == 0
+    names = sorted(p.name for p in out.iterdir())
+    assert names == [".s2hgrasp-sample", "cloud.npz", "grasp_000.obj", "grasps.json",
+                     "notes.txt", "viewer.html"]  # fmt: skip
+    assert (out / "notes.txt").read_text() == "mine"
+    assert json.loads((out / "grasps.json").read_text())["sampling"]["num"] == 1
     assert _leftovers(tmp_path) == []
+
+
+def test_overwrite_refuses_a_folder_sample_did_not_write(tmp_path, checkpoint, script, capsys):
+    out = tmp_path / "mine"
+    out.mkdir()
+    (out / "thesis.tex").write_text("years of work")
+    assert script.main([*_argv(checkpoint, out), "--overwrite"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "was not written by sample.py" in err
+    assert sorted(p.name for p in out.iterdir()) == ["thesis.tex"]
+    assert _leftovers(tmp_path) == []
+
+
+def test_out_dot_overwrite_leaves_nothing_beside_or_inside(
+    tmp_path, checkpoint, script, monkeypatch
+):
+    work = tmp_path / "work"
+    work.mkdir()
+    monkeypatch.chdir(work)
+    argv = _argv(checkpoint, ".")
+    assert script.main(argv) == 0  # an empty current folder
+    first = sorted(p.name for p in work.iterdir())
+    assert script.main([*argv, "--overwrite"]) == 0
+    assert sorted(p.name for p in work.iterdir()) == first
+    assert ".s2hgrasp-sample" in first and "grasp_000.obj" in first
+    assert [p.name for p in tmp_path.iterdir()] == ["work"]
+
+
+def test_unwritable_out_fails_before_the_model_runs(tmp_path, checkpoint, script, capsys):
+    import s2hgrasp.capture.pipeline as pipeline
+
+    ran = []
+    real = pipeline.sample_capture
+    pipeline.sample_capture = lambda **kw: ran.append(kw) or real(**kw)
+    try:
+        assert script.main(_argv(checkpoint, "/proc/s2hgrasp/x")) == 2
+    finally:
+        pipeline.sample_capture = real
+    err = capsys.readouterr().err
+    assert err.startswith("sample.py: error: --out /proc/s2hgrasp/x: cannot write in /proc")
+    assert ran == []
 
 
 def test_missing_checkpoint_and_bad_override_are_one_line_errors(

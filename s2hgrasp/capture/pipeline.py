@@ -13,10 +13,11 @@ writes into ``out_dir``:
 - ``scene.png``: the cloud with the hands, rendered from the sensor's side;
 - ``viewer.html``: the same scene in a self-contained interactive viewer.
 
-Nothing partial is ever left: all files are written into a hidden folder beside ``out_dir``,
-which is renamed onto ``out_dir`` only when everything succeeded (a failure removes it). Bad
-input raises ``InputError`` before anything is written; an ``out_dir`` that exists and is not
-empty is refused unless ``overwrite``.
+Nothing partial is ever left: all files are written into a hidden staging folder, which is
+renamed onto ``out_dir`` only when everything succeeded (a failure removes it). Bad input raises
+``InputError`` before anything is written. ``out_dir`` also gets a ``.s2hgrasp-sample`` marker;
+an ``out_dir`` that exists and is not empty is refused unless ``overwrite``, and even then
+unless sample.py wrote it, in which case only sample.py's own files are replaced.
 """
 
 from __future__ import annotations
@@ -101,10 +102,13 @@ def load_sampling_model(checkpoint: str | Path, *, device: str = "auto") -> nn.M
 
 
 def _check_out_dir(out_dir: Path, *, overwrite: bool) -> None:
-    if out_dir.exists() and not out_dir.is_dir():
-        raise InputError(f"--out {out_dir} exists and is not a folder")
-    if out_dir.is_dir() and any(out_dir.iterdir()) and not overwrite:
-        raise InputError(f"--out {out_dir} exists and is not empty; pass --overwrite")
+    """A new or empty ``out_dir``; with ``overwrite``, also one that sample.py wrote before."""
+    from s2hgrasp.io import SAMPLE_OUTPUTS, OutputFolderError
+
+    try:
+        SAMPLE_OUTPUTS.check(out_dir, overwrite=overwrite)
+    except OutputFolderError as exc:
+        raise InputError(str(exc)) from None
 
 
 def describe_grasps(*, grasps: GraspResult, scene: PreparedScene) -> list[dict[str, Any]]:
@@ -251,20 +255,41 @@ def write_outputs(
     return record
 
 
+def _staging_dir(out_dir: Path) -> Path:
+    """A private folder on ``out_dir``'s file system for the outputs until they are complete:
+    inside ``out_dir`` when it exists (so ``--out .`` works: the folder itself, which may be the
+    current one, is never replaced), else beside it."""
+    from s2hgrasp.io import SAMPLE_OUTPUTS
+
+    out_dir = Path(os.path.abspath(out_dir))
+    base = out_dir if out_dir.is_dir() else out_dir.parent
+    base.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f"{SAMPLE_OUTPUTS.marker}.tmp-", dir=base))
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o777 & ~umask)  # mkdtemp makes it private; the result is an ordinary folder
+    return tmp
+
+
 def _publish(tmp: Path, out_dir: Path) -> None:
-    """Move the finished ``tmp`` folder onto ``out_dir`` (replacing an old one)."""
-    if out_dir.is_dir():
-        old = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.old-", dir=out_dir.parent))
-        os.replace(out_dir, old / "previous")
-        try:
-            os.replace(tmp, out_dir)
-        except BaseException:
-            os.replace(old / "previous", out_dir)
-            raise
-        finally:
-            shutil.rmtree(old, ignore_errors=True)
-    else:
+    """Move the finished ``tmp`` folder's files into ``out_dir``.
+
+    A new ``out_dir``: one rename of the whole folder. An existing one (empty, or a previous
+    sample.py folder): its old outputs are removed and the new files renamed in, one by one;
+    files that sample.py did not write are left alone.
+    """
+    from s2hgrasp.io import SAMPLE_OUTPUTS
+
+    out_dir = Path(os.path.abspath(out_dir))
+    SAMPLE_OUTPUTS.mark(tmp)
+    if tmp.parent != out_dir:
         os.replace(tmp, out_dir)
+        return
+    new = {p.name for p in tmp.iterdir()}
+    SAMPLE_OUTPUTS.clear(out_dir, keep=new | {tmp.name})
+    for name in sorted(new):
+        os.replace(tmp / name, out_dir / name)
+    tmp.rmdir()
 
 
 def sample_capture(
@@ -315,11 +340,7 @@ def sample_capture(
         "hand_model": getattr(getattr(model, "cfg", None), "hand_model", None),
         "config": config_to_dict(config),
     }
-    out_dir.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.tmp-", dir=out_dir.parent))
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o777 & ~umask)  # mkdtemp makes it private; the result is an ordinary folder
+    tmp = _staging_dir(out_dir)
     try:
         write_outputs(tmp, scene=scene, grasps=grasps, header=header, render_png=config.render_png)
         _publish(tmp, out_dir)
