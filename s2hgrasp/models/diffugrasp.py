@@ -10,6 +10,16 @@ The decoder self-attends among the queries and cross-attends to the scene tokens
 position encoding of their xyz) and the global token F_s. The parameter token's output goes
 through an MLP to Ĥ_0 (x0-prediction, the paper's choice). Pre-LayerNorm layers.
 
+Sampling cost. ``memory(scene)`` projects the scene once into each layer's cross-attention keys
+and values (``SceneMemory``); the forward pass reuses them at every step and for all K grasps
+of a scene (a sample batch of B·K rows, scene-major, against a memory of B scenes): the K
+copies' queries attend to their scene's keys together, with no repeated memory. The layers are
+``nn.TransformerDecoderLayer`` modules (their parameters, names and checkpoints unchanged), run
+by ``_decode``: the same pre-LayerNorm arithmetic, with ``scaled_dot_product_attention``, and
+in the last layer only for the parameter token, the one row the output head reads;
+``forward_reference`` runs ``nn.TransformerDecoder`` itself on a repeated memory, the path the
+tests and the benchmark compare against.
+
 The hand layer is given to the constructor (``s2hgrasp.hand.load_hand(...)`` or any module with
 ``forward_vector(H (B, 61)) -> .vertices (B, V, 3)``); it works in the model's re-centred frame.
 """
@@ -20,6 +30,7 @@ import dataclasses
 import math
 
 import torch
+import torch.nn.functional as F
 from torch import nn
 
 from s2hgrasp.diffusion.normalization import HandNormalizer
@@ -27,7 +38,7 @@ from s2hgrasp.hand.params import HAND_DIM
 from s2hgrasp.models.hand_encoder import HandPointEncoder, select_vertex_subset
 from s2hgrasp.models.scene_encoder import SceneEncoding
 
-__all__ = ["DiffuGraspConfig", "DiffuGraspDenoiser", "timestep_embedding"]
+__all__ = ["DiffuGraspConfig", "DiffuGraspDenoiser", "SceneMemory", "timestep_embedding"]
 
 
 @dataclasses.dataclass
@@ -41,6 +52,23 @@ class DiffuGraspConfig:
     dropout: float = 0.0
     hand_vertices: int = 64
     length_scale: float = 0.1
+
+
+@dataclasses.dataclass
+class SceneMemory:
+    """What the decoder attends to, for B scenes, projected once per scene.
+
+    tokens: (B, M + 1, D) scene tokens with positions, then F_s.
+    keys, values: one (B, heads, M + 1, D / heads) per decoder layer, the cross-attention K, V.
+    """
+
+    tokens: torch.Tensor
+    keys: tuple[torch.Tensor, ...]
+    values: tuple[torch.Tensor, ...]
+
+    @property
+    def num_scenes(self) -> int:
+        return int(self.tokens.shape[0])
 
 
 def timestep_embedding(
@@ -112,37 +140,103 @@ class DiffuGraspDenoiser(nn.Module):
             nn.LayerNorm(D), nn.Linear(D, D), nn.SiLU(), nn.Linear(D, HAND_DIM)
         )
 
-    def memory(self, scene: SceneEncoding) -> torch.Tensor:
+    def memory_tokens(self, scene: SceneEncoding) -> torch.Tensor:
         """Cross-attention memory (B, M + 1, D): scene tokens with positions, then F_s."""
         tokens = self.scene_in(scene.tokens) + self.scene_pos(scene.xyz / self.cfg.length_scale)
         return torch.cat([tokens, self.global_in(scene.global_feature).unsqueeze(1)], dim=1)
+
+    def memory(self, scene: SceneEncoding | torch.Tensor) -> SceneMemory:
+        """Project B scenes (their encoding, or ``memory_tokens`` (B, M + 1, D)) once for all
+        steps and grasps: each layer's cross-attention keys and values."""
+        tokens = scene if isinstance(scene, torch.Tensor) else self.memory_tokens(scene)
+        B, M, D = tokens.shape
+        h = self.cfg.heads
+        keys, values = [], []
+        for layer in self.decoder.layers:
+            attn = layer.multihead_attn
+            w, b = attn.in_proj_weight[D:], attn.in_proj_bias[D:]
+            kv = F.linear(tokens, w, b).view(B, M, 2, h, D // h)  # (B, M, 2, heads, D/heads)
+            keys.append(kv[:, :, 0].transpose(1, 2))
+            values.append(kv[:, :, 1].transpose(1, 2))
+        return SceneMemory(tokens=tokens, keys=tuple(keys), values=tuple(values))
+
+    def queries(self, sample: torch.Tensor, timesteps: torch.Tensor) -> torch.Tensor:
+        """The decoder's queries (B, 1 [+ V], D): parameter token [+ hand tokens] + time."""
+        t_emb = self.time_mlp(timestep_embedding(timesteps, self.cfg.dim))  # (B, D)
+        queries = [self.param_in(sample).unsqueeze(1)]
+        if self.use_hand_encoder:
+            H = self.normalizer.denormalize(sample)
+            vertices = self.hand.forward_vector(H.to(self.hand_dtype)).vertices
+            subset = vertices[:, self.vertex_ids].to(sample.dtype)  # (B, V, 3)
+            queries.append(self.hand_encoder(subset))
+        return torch.cat(queries, dim=1) + t_emb.unsqueeze(1)
 
     def forward(
         self,
         sample: torch.Tensor,
         timesteps: torch.Tensor,
         scene: SceneEncoding | None = None,
-        memory: torch.Tensor | None = None,
+        memory: SceneMemory | torch.Tensor | None = None,
     ) -> torch.Tensor:
-        """sample: (B, 61) normalized H_t; timesteps: (B,) long; scene: its encoding, or the
-        precomputed ``memory`` (B, M + 1, D) (sampling reuses it across steps)."""
+        """sample: (B·K, 61) normalized H_t, scene-major (rows b·K … b·K + K − 1 belong to
+        scene b); timesteps: (B·K,) long; scene: the encoding of the B scenes, or their
+        precomputed ``memory`` (a ``SceneMemory``, or tokens (B, M + 1, D)), which sampling
+        reuses across steps. K ≥ 1 grasps per scene share the scene's keys and values."""
         if (scene is None) == (memory is None):
             raise ValueError("pass exactly one of scene and memory")
-        if memory is None:
-            memory = self.memory(scene)
-        B = sample.shape[0]
-        if memory.shape[0] != B:
-            raise ValueError(f"scene batch {memory.shape[0]} != sample batch {B}")
-        t_emb = self.time_mlp(timestep_embedding(timesteps, self.cfg.dim))  # (B, D)
-        queries = [self.param_in(sample).unsqueeze(1)]
-        if self.use_hand_encoder:
-            H = self.normalizer.denormalize(sample)
-            vertices = self.hand.forward_vector(H.to(self.hand_dtype)).vertices
-            subset = vertices[:, self.vertex_ids].to(sample.dtype)  # (B, K, 3)
-            queries.append(self.hand_encoder(subset))
-        q = torch.cat(queries, dim=1) + t_emb.unsqueeze(1)  # (B, 1 [+ K], D)
-        h = self.decoder(q, memory)
-        return self.out(h[:, 0])
+        if not isinstance(memory, SceneMemory):
+            memory = self.memory(scene if memory is None else memory)
+        N, S = sample.shape[0], memory.num_scenes
+        if S == 0 or N % S:
+            raise ValueError(f"sample batch {N} is not a multiple of the scene batch {S}")
+        return self.out(self._decode(self.queries(sample, timesteps), memory))
+
+    def forward_reference(
+        self, sample: torch.Tensor, timesteps: torch.Tensor, memory_tokens: torch.Tensor
+    ) -> torch.Tensor:
+        """``forward`` through ``nn.TransformerDecoder`` with the memory repeated per grasp
+        (the way before ``SceneMemory``): memory_tokens (B, M + 1, D), sample (B·K, 61)."""
+        K = sample.shape[0] // memory_tokens.shape[0]
+        q = self.queries(sample, timesteps)
+        return self.out(self.decoder(q, memory_tokens.repeat_interleave(K, dim=0))[:, 0])
+
+    def _decode(self, x: torch.Tensor, memory: SceneMemory) -> torch.Tensor:
+        """Pre-LayerNorm decoder layers of ``self.decoder``: x (B·K, L, D) -> (B·K, D), the
+        parameter token's output. The last layer computes only that token (its self-attention
+        still reads the keys and values of all L tokens): the other rows are never read."""
+        N, L, D = x.shape
+        S = memory.num_scenes
+        K, h, dh = N // S, self.cfg.heads, D // self.cfg.heads
+        layers = self.decoder.layers
+        for i, layer in enumerate(layers):
+            last = i == len(layers) - 1
+            sa = layer.self_attn
+            p_drop = sa.dropout if self.training else 0.0
+            y = layer.norm1(x)
+            if last:
+                q = F.linear(y[:, :1], sa.in_proj_weight[:D], sa.in_proj_bias[:D])
+                q = q.view(N, 1, h, dh).transpose(1, 2)  # (N, heads, 1, D/h)
+                kv = F.linear(y, sa.in_proj_weight[D:], sa.in_proj_bias[D:])
+                k, v = kv.view(N, L, 2, h, dh).permute(2, 0, 3, 1, 4)  # (N, heads, L, D/h)
+                x, L = x[:, :1], 1
+            else:
+                qkv = F.linear(y, sa.in_proj_weight, sa.in_proj_bias)
+                q, k, v = qkv.view(N, L, 3, h, dh).permute(2, 0, 3, 1, 4)  # (N, heads, L, D/h)
+            a = F.scaled_dot_product_attention(q, k, v, dropout_p=p_drop)
+            x = x + layer.dropout1(sa.out_proj(a.transpose(1, 2).reshape(N, L, D)))
+            ca = layer.multihead_attn
+            p_drop = ca.dropout if self.training else 0.0
+            q = F.linear(layer.norm2(x), ca.in_proj_weight[:D], ca.in_proj_bias[:D])
+            q = q.view(S, K * L, h, dh).transpose(1, 2)  # (S, heads, K·L, D/h)
+            a = F.scaled_dot_product_attention(
+                q, memory.keys[i], memory.values[i], dropout_p=p_drop
+            )
+            x = x + layer.dropout2(ca.out_proj(a.transpose(1, 2).reshape(N, L, D)))
+            ff = layer.linear2(layer.dropout(layer.activation(layer.linear1(layer.norm3(x)))))
+            x = x + layer.dropout3(ff)
+        if self.decoder.norm is not None:
+            x = self.decoder.norm(x)
+        return x[:, 0]
 
     @property
     def hand_dtype(self) -> torch.dtype:
