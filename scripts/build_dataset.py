@@ -11,11 +11,13 @@ from __future__ import annotations
 
 import argparse
 import sys
+from typing import TYPE_CHECKING
 
-from s2hgrasp.config import ConfigError, load_config
-from s2hgrasp.data.builder import build_dataset, parse_shard
-from s2hgrasp.data.card import DatasetCard, format_card
-from s2hgrasp.data.config import BuildConfig
+from s2hgrasp.cli import check_config_file, check_writable_dir, main_wrapper
+
+if TYPE_CHECKING:  # the real imports take seconds: main() makes them after the cheap checks
+    from s2hgrasp.data.card import DatasetCard
+    from s2hgrasp.data.config import BuildConfig
 
 _WHY = {
     "no_valid_grasp": "every grasp touches the table in that pose (table_clearance={clearance} m"
@@ -42,6 +44,7 @@ def _empty_message(card: DatasetCard, config: BuildConfig) -> str:
     )
 
 
+@main_wrapper("build_dataset.py")
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawTextHelpFormatter
@@ -51,13 +54,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
     parser.add_argument("overrides", nargs="*", help="key=value config overrides")
     args = parser.parse_args(argv)
-    try:
-        config = load_config(BuildConfig, args.config, args.overrides)
-        shard = parse_shard(args.shard)
-        result = build_dataset(config=config, shard=shard, progress=not args.no_progress)
-    except (ConfigError, ValueError, OSError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+    check_config_file(args.config)
+    from s2hgrasp.config import load_config
+    from s2hgrasp.data.builder import build_dataset, parse_shard
+    from s2hgrasp.data.card import format_card
+    from s2hgrasp.data.config import BuildConfig
+
+    config = load_config(BuildConfig, args.config, args.overrides)
+    shard = parse_shard(args.shard)
+    check_writable_dir(config.out, what="out")
+    result = build_dataset(config=config, shard=shard, progress=not args.no_progress)
     print(
         f"shard {shard[0]}/{shard[1]}: {result.built} scenes built, {result.skipped} already done, "
         f"{result.views_rendered} views in {result.seconds:.1f} s "

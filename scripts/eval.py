@@ -9,8 +9,11 @@
 
 Writes into --out: grasps.csv (one row per grasp, GT included), summary.json, table.md (the
 paper's Table 1 layout), per_category.md, tradeoff.png (Fig. 4) and renders/ (best and worst
-cases). key=value arguments override the checkpoints' stored configs. Bad input exits with
-status 2 and one line on stderr.
+cases), and a .s2hgrasp-eval marker. A non-empty --out is refused unless --overwrite, which
+clears what a previous eval.py run wrote there (and refuses a folder eval.py did not write).
+Shards share their --out: they accept a folder of unfinished shards, never --overwrite.
+key=value arguments override the checkpoints' stored configs. Bad input exits with status 2
+and one line on stderr.
 """
 
 from __future__ import annotations
@@ -18,6 +21,14 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+
+from s2hgrasp.cli import (
+    check_config_file,
+    check_input_file,
+    check_writable_dir,
+    fail,
+    main_wrapper,
+)
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -48,6 +59,9 @@ def _parser() -> argparse.ArgumentParser:
         help="target checks: ours=COL,gc=COL,no_gp=COL,pcn_gc=COL,pcn_dg=COL (writes targets.md)",
     )
     p.add_argument("--out", help="output folder (default: outputs/eval/<names>_<test set>)")
+    p.add_argument(
+        "--overwrite", action="store_true", help="replace a previous evaluation in --out"
+    )
     p.add_argument("overrides", nargs="*", help="key=value overrides of the checkpoint configs")
     return p
 
@@ -61,57 +75,111 @@ def _roles(text: str | None) -> dict[str, str] | None:
     return {k.strip(): v.strip() for k, v in pairs}
 
 
+def _default_out(args: argparse.Namespace) -> Path:
+    """outputs/eval/<names or run folders>_<test set> (the same rule as run_evaluation_cli)."""
+    names = args.name
+    stems = "-".join(names) if names else "-".join(Path(c).parent.name for c in args.checkpoint)
+    test = f"objects-{Path(args.objects).name}" if args.objects else str(args.split)
+    return Path("outputs") / "eval" / f"{stems}_{test}"
+
+
+def _num_shards(text: str) -> int:
+    k, sep, n = text.partition("/")
+    if not sep or not k.strip().isdigit() or not n.strip().isdigit():
+        fail(f"--shard must look like K/N (0 <= K < N), got {text!r}")
+    return int(n)
+
+
+def _check_args(args: argparse.Namespace) -> Path:
+    """What can be checked before torch is imported; returns --out (ready for the run)."""
+    from s2hgrasp.io import EVAL_OUTPUTS
+
+    if not args.checkpoint:
+        fail("give at least one --checkpoint")
+    if (args.split is None) == (args.objects is None):
+        fail("give exactly one of --split view|object and --objects FOLDER")
+    for path in args.checkpoint:
+        check_input_file(path, what="checkpoint")
+    for flag, folder in (("--objects", args.objects), ("--data", args.data)):
+        if folder is not None and not Path(folder).is_dir():
+            fail(f"{flag} {folder} is not a folder")
+    if args.data_config is not None:
+        check_config_file(args.data_config, what="--data-config")
+    _roles(args.roles)
+    out = Path(args.out) if args.out else _default_out(args)
+    check_writable_dir(out)
+    if _num_shards(args.shard) > 1:
+        # Shards share the folder: it may hold other shards' results, never a finished report.
+        if args.overwrite:
+            fail("--overwrite cannot be used with --shard K/N (N > 1): the shards share --out")
+        EVAL_OUTPUTS.check(out, overwrite=True)
+        if (out / "summary.json").exists():
+            fail(f"--out {out} holds a finished evaluation; give the shards a new --out")
+    else:
+        EVAL_OUTPUTS.check(out, overwrite=args.overwrite)
+    return out
+
+
+def _merge(args: argparse.Namespace) -> int:
+    from s2hgrasp.io import EVAL_OUTPUTS
+
+    if not args.out:
+        fail("--merge needs --out")
+    if not Path(args.out).is_dir():
+        fail(f"--out {args.out} is not a folder")
+    EVAL_OUTPUTS.check(args.out, overwrite=True)
+    from s2hgrasp.engine.evaluate import merge_evaluation
+
+    files = merge_evaluation(out_dir=args.out, renders=args.renders)
+    EVAL_OUTPUTS.mark(args.out)
+    print(files.table_md.read_text(), end="")
+    return 0
+
+
+@main_wrapper("eval.py", extra=(TypeError, RuntimeError))
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
-    try:
-        from s2hgrasp.config import ConfigError
-        from s2hgrasp.engine.evaluate import EvalOptions, run_evaluation_cli
+    if args.merge:
+        return _merge(args)
+    from s2hgrasp.io import EVAL_OUTPUTS
 
-        try:
-            if args.merge:
-                from s2hgrasp.engine.evaluate import merge_evaluation
+    out = _check_args(args)
+    if args.overwrite:
+        removed = EVAL_OUTPUTS.clear(out)
+        if removed:
+            print(f"removed {len(removed)} outputs of a previous evaluation from {out}")
+    from s2hgrasp.data.builder import parse_shard
+    from s2hgrasp.engine.evaluate import EvalOptions, run_evaluation_cli
 
-                if not args.out:
-                    raise ValueError("--merge needs --out")
-                files = merge_evaluation(out_dir=args.out, renders=args.renders)
-                print(files.table_md.read_text(), end="")
-                return 0
-            from s2hgrasp.data.builder import parse_shard
-
-            options = EvalOptions(
-                samples=args.samples,
-                ddim_steps=args.ddim_steps,
-                eta=args.eta,
-                batch_size=args.batch_size,
-                seed=args.seed,
-                metrics=tuple(m.strip() for m in args.metrics.split(",") if m.strip()),
-                workers=args.workers,
-                shard=parse_shard(args.shard),
-                device=args.device,
-            )
-            run = run_evaluation_cli(
-                checkpoints=[Path(c) for c in args.checkpoint],
-                names=args.name,
-                split=args.split,
-                data=args.data,
-                max_scenes=args.max_scenes,
-                objects=args.objects,
-                units=args.units,
-                poses=args.poses,
-                views=args.views,
-                data_config=args.data_config,
-                out=args.out,
-                options=options,
-                overrides=tuple(args.overrides),
-                renders=args.renders,
-                roles=_roles(args.roles),
-            )
-        except (ConfigError, ValueError, TypeError, FileNotFoundError, RuntimeError) as exc:
-            print(f"eval.py: error: {str(exc).splitlines()[0]}", file=sys.stderr)
-            return 2
-    except KeyboardInterrupt:
-        print("eval.py: interrupted", file=sys.stderr)
-        return 130
+    options = EvalOptions(
+        samples=args.samples,
+        ddim_steps=args.ddim_steps,
+        eta=args.eta,
+        batch_size=args.batch_size,
+        seed=args.seed,
+        metrics=tuple(m.strip() for m in args.metrics.split(",") if m.strip()),
+        workers=args.workers,
+        shard=parse_shard(args.shard),
+        device=args.device,
+    )
+    run = run_evaluation_cli(
+        checkpoints=[Path(c) for c in args.checkpoint],
+        names=args.name,
+        split=args.split,
+        data=args.data,
+        max_scenes=args.max_scenes,
+        objects=args.objects,
+        units=args.units,
+        poses=args.poses,
+        views=args.views,
+        data_config=args.data_config,
+        out=str(out),
+        options=options,
+        overrides=tuple(args.overrides),
+        renders=args.renders,
+        roles=_roles(args.roles),
+    )
+    EVAL_OUTPUTS.mark(out)
     if run.report is None:
         print(f"shard done: {run.shard_csv} ({len(run.records)} grasps); waiting for the others")
     else:

@@ -7,21 +7,23 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
-from s2hgrasp.engine.checkpoint import export_checkpoint
+from s2hgrasp.cli import check_input_file, check_writable_dir, main_wrapper
 
 
+@main_wrapper("export_checkpoint.py")
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("src")
     parser.add_argument("dst")
     parser.add_argument("--half", action="store_true", help="store weights as float16")
     args = parser.parse_args(argv)
-    try:
-        out = export_checkpoint(args.src, args.dst, half=args.half)
-    except (FileNotFoundError, ValueError) as exc:
-        print(f"export_checkpoint.py: error: {exc}", file=sys.stderr)
-        return 2
+    check_input_file(args.src, what="checkpoint")
+    check_writable_dir(Path(args.dst).parent, what="dst")
+    from s2hgrasp.engine.checkpoint import export_checkpoint
+
+    out = export_checkpoint(args.src, args.dst, half=args.half)
     print(out)
     return 0
 

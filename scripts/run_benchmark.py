@@ -22,9 +22,12 @@ import sys
 import time
 from pathlib import Path
 
+from s2hgrasp.cli import check_writable_dir, main_wrapper
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
+@main_wrapper("run_benchmark.py", extra=(RuntimeError,))
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--split", required=True, choices=("view", "object"))
@@ -39,45 +42,42 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--dry-run", action="store_true", help="print the plan, run nothing")
     args = p.parse_args(argv)
     os.chdir(ROOT)
-    from s2hgrasp.config import ConfigError
-
-    try:
-        from s2hgrasp.engine.benchmark import eval_command, plan, run_trainings, training_done
-
-        trainings = plan(args.split)
-        out = Path(args.out or f"outputs/eval/small_{args.split}_benchmark")
-        threads = args.threads or max(1, (os.cpu_count() or 1) // max(1, args.lanes))
-        command = eval_command(
-            args.split, out=out, max_scenes=args.max_scenes, workers=args.workers
-        )
-        if args.dry_run:
-            for t in trainings:
-                state = "done" if training_done(t) else "to train"
-                needs = f" (after {', '.join(t.needs)})" if t.needs else ""
-                print(f"{state:8s}  {t.config} -> {t.checkpoint}{needs}")
-            print(shlex.join(command))
-            return 0
+    out = Path(args.out or f"outputs/eval/small_{args.split}_benchmark")
+    if not args.dry_run:
+        check_writable_dir(out)
         if not args.eval_only:
-            start = time.monotonic()
+            check_writable_dir(args.log_dir, what="--log-dir")
+    from s2hgrasp.engine.benchmark import eval_command, plan, run_trainings, training_done
+
+    trainings = plan(args.split)
+    threads = args.threads or max(1, (os.cpu_count() or 1) // max(1, args.lanes))
+    command = eval_command(args.split, out=out, max_scenes=args.max_scenes, workers=args.workers)
+    if args.dry_run:
+        for t in trainings:
+            state = "done" if training_done(t) else "to train"
+            needs = f" (after {', '.join(t.needs)})" if t.needs else ""
+            print(f"{state:8s}  {t.config} -> {t.checkpoint}{needs}")
+        print(shlex.join(command))
+        return 0
+    if not args.eval_only:
+        start = time.monotonic()
+        try:
             walls = run_trainings(
                 trainings, lanes=args.lanes, threads=threads, log_dir=Path(args.log_dir)
             )
-            for config, wall in walls.items():
-                print(f"  {config}: {wall / 60:.1f} min")
-            print(f"trainings: {(time.monotonic() - start) / 60:.1f} min wall")
-        if args.train_only:
-            return 0
-        missing = [str(t.checkpoint) for t in trainings if not training_done(t)]
-        if missing:
-            raise FileNotFoundError(f"unfinished runs: {', '.join(missing)}")
-        print(shlex.join(command), flush=True)
-        return subprocess.run(command, cwd=ROOT, check=False).returncode
-    except (ConfigError, ValueError, FileNotFoundError, RuntimeError) as exc:
-        print(f"run_benchmark.py: error: {str(exc).splitlines()[0]}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("run_benchmark.py: interrupted (rerun to resume)", file=sys.stderr)
-        return 130
+        except KeyboardInterrupt:
+            print("run_benchmark.py: interrupted (rerun to resume)", file=sys.stderr)
+            return 130
+        for config, wall in walls.items():
+            print(f"  {config}: {wall / 60:.1f} min")
+        print(f"trainings: {(time.monotonic() - start) / 60:.1f} min wall")
+    if args.train_only:
+        return 0
+    missing = [str(t.checkpoint) for t in trainings if not training_done(t)]
+    if missing:
+        raise FileNotFoundError(f"unfinished runs: {', '.join(missing)}")
+    print(shlex.join(command), flush=True)
+    return subprocess.run(command, cwd=ROOT, check=False).returncode
 
 
 if __name__ == "__main__":

@@ -1,4 +1,4 @@
-"""Synthesize ground-truth grasps for an object set (issue 4): resumable, shardable.
+"""Synthesize ground-truth grasps for an object set: resumable, shardable.
 
     python scripts/synthesize_grasps.py --objects procedural:all:0-4 --out data/grasps \
         --per-object 16 [--config configs/grasps/default.yaml] [--shard 0/4] [key=value ...]
@@ -18,14 +18,10 @@ from __future__ import annotations
 import argparse
 import sys
 
-from s2hgrasp.config import ConfigError, load_config
-from s2hgrasp.data.config import BuildConfig
-from s2hgrasp.grasps.pipeline import parse_shard, run_synthesis
-from s2hgrasp.grasps.synthesize import SynthConfig
-from s2hgrasp.grasps.table_poses import TablePoseSettings, default_per_pose
-from s2hgrasp.objects import iter_objects
+from s2hgrasp.cli import check_config_file, check_writable_dir, fail, main_wrapper
 
 
+@main_wrapper("synthesize_grasps.py")
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--objects", required=True, help="procedural spec or mesh folder")
@@ -39,33 +35,41 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--table-clearance", type=float, help="with --table-poses: metres")
     parser.add_argument("overrides", nargs="*", help="config overrides key=value")
     args = parser.parse_args(argv)
-    try:
-        cfg = load_config(SynthConfig, args.config, args.overrides)
-        shard = parse_shard(args.shard)
-        table = None
-        if args.table_poses is not None:
-            build = load_config(BuildConfig, args.table_poses)
-            per_pose = args.per_pose or default_per_pose(
-                per_object=args.per_object, poses=build.settle.poses
-            )
-            table = TablePoseSettings.from_build(
-                build=build, per_pose=per_pose, clearance=args.table_clearance
-            )
-        elif args.per_pose is not None or args.table_clearance is not None:
-            raise ValueError("--per-pose and --table-clearance need --table-poses")
-        objects = list(iter_objects(args.objects))
-        summary = run_synthesis(
-            objects=objects,
-            out_dir=args.out,
-            per_object=args.per_object,
-            cfg=cfg,
-            shard=shard,
-            progress=not args.no_progress,
-            table_poses=table,
+    # Cheap checks first: the imports below take seconds.
+    check_config_file(args.config)
+    if args.table_poses is not None:
+        check_config_file(args.table_poses, what="--table-poses")
+    elif args.per_pose is not None or args.table_clearance is not None:
+        fail("--per-pose and --table-clearance need --table-poses")
+    check_writable_dir(args.out)
+    from s2hgrasp.config import load_config
+    from s2hgrasp.data.config import BuildConfig
+    from s2hgrasp.grasps.pipeline import parse_shard, run_synthesis
+    from s2hgrasp.grasps.synthesize import SynthConfig
+    from s2hgrasp.grasps.table_poses import TablePoseSettings, default_per_pose
+    from s2hgrasp.objects import iter_objects
+
+    cfg = load_config(SynthConfig, args.config, args.overrides)
+    shard = parse_shard(args.shard)
+    table = None
+    if args.table_poses is not None:
+        build = load_config(BuildConfig, args.table_poses)
+        per_pose = args.per_pose or default_per_pose(
+            per_object=args.per_object, poses=build.settle.poses
         )
-    except (ConfigError, ValueError, OSError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+        table = TablePoseSettings.from_build(
+            build=build, per_pose=per_pose, clearance=args.table_clearance
+        )
+    objects = list(iter_objects(args.objects))
+    summary = run_synthesis(
+        objects=objects,
+        out_dir=args.out,
+        per_object=args.per_object,
+        cfg=cfg,
+        shard=shard,
+        progress=not args.no_progress,
+        table_poses=table,
+    )
     print(summary.line())
     return 0
 

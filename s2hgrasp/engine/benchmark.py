@@ -216,6 +216,7 @@ def eval_command(
         argv += ["--checkpoint", str(shown), "--name", row.name]
     roles = ",".join(f"{r.role}={r.name}" for r in rows if r.role)
     argv += ["--roles", roles, "--workers", str(workers), "--out", str(out)]
+    argv += ["--overwrite"]  # the benchmark owns its folder: a rerun replaces the last table
     if max_scenes is not None:
         argv += ["--max-scenes", str(max_scenes)]
     return argv

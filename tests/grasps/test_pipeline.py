@@ -106,7 +106,7 @@ def test_cli_bad_input_is_one_line(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "no_such_key" in err and err.strip().count("\n") == 0
     assert main(["--objects", "procedural:no_such_category:0", "--out", str(tmp_path)]) == 2
-    assert capsys.readouterr().err.startswith("error: ")
+    assert capsys.readouterr().err.startswith("synthesize_grasps.py: error: ")
 
 
 def test_mano_vector_layout_and_units():
