@@ -1,9 +1,11 @@
 """Headless rendering of triangle meshes and point clouds to PNG, on the CPU.
 
 Uses pybullet's software rasteriser (TinyRenderer, ``p.ER_TINY_RENDERER`` in a
-``p.DIRECT`` client), so it needs no display and no GPU. Meshes are passed as OBJ files with
-per-vertex normals (smooth shading); a point cloud becomes one mesh of small octahedra per
-colour. The camera frames all geometry automatically from a viewing direction.
+``p.DIRECT`` client), so it needs no display and no GPU. Meshes go to pybullet as arrays
+(``createVisualShape(GEOM_MESH, vertices=, indices=, normals=)``, no OBJ files) with
+area-weighted per-vertex normals (smooth shading), split into pieces below pybullet's
+per-shape vertex limit; a point cloud becomes one mesh of small octahedra per colour. The
+camera frames all geometry automatically from a viewing direction.
 
 ``render_meshes`` is the general entry (objects, grasps, clouds); ``render_open_hand_gallery``
 draws the shipped open hand in its demo poses and shapes plus a contact sheet.
@@ -14,7 +16,6 @@ from __future__ import annotations
 import contextlib
 import os
 import sys
-import tempfile
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -71,21 +72,38 @@ def _quiet_stdout() -> Iterator[None]:
 
 
 def _vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Area-weighted unit vertex normals: vertices (V, 3), faces (F, 3) -> (V, 3)."""
     a, b, c = (vertices[faces[:, i]] for i in range(3))
     fn = np.cross(b - a, c - a)  # area-weighted
-    vn = np.zeros_like(vertices)
-    for i in range(3):
-        np.add.at(vn, faces[:, i], fn)
+    ids = faces.reshape(-1)
+    vn = np.stack(
+        [
+            np.bincount(ids, weights=np.repeat(fn[:, k], 3), minlength=len(vertices))
+            for k in range(3)
+        ],
+        axis=1,
+    )
     norm = np.linalg.norm(vn, axis=1, keepdims=True)
     return vn / np.where(norm > 0, norm, 1.0)
 
 
-def _write_obj(path: Path, vertices: np.ndarray, faces: np.ndarray) -> None:
-    normals = _vertex_normals(vertices, faces)
-    lines = [f"v {x:.6f} {y:.6f} {z:.6f}" for x, y, z in vertices]
-    lines += [f"vn {x:.5f} {y:.5f} {z:.5f}" for x, y, z in normals]
-    lines += [f"f {a}//{a} {b}//{b} {c}//{c}" for a, b, c in faces + 1]
-    path.write_text("\n".join(lines) + "\n")
+# pybullet refuses a visual shape of more than 131072 vertices; stay well below it.
+_MAX_SHAPE_VERTICES = 65536
+
+
+def _mesh_pieces(
+    vertices: np.ndarray, faces: np.ndarray, max_vertices: int = _MAX_SHAPE_VERTICES
+) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+    """Split a mesh into pieces of at most ``max_vertices`` vertices (faces kept whole, each
+    piece re-indexed): yields (vertices (V', k), faces (F', 3))."""
+    if len(vertices) <= max_vertices:
+        yield vertices, faces
+        return
+    per_piece = max(max_vertices // 3, 1)
+    for start in range(0, len(faces), per_piece):
+        f = faces[start : start + per_piece]
+        used, inverse = np.unique(f.reshape(-1), return_inverse=True)
+        yield vertices[used], inverse.reshape(-1, 3)
 
 
 def _octahedra(points: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
@@ -144,16 +162,19 @@ def render_meshes(
     with _quiet_stdout():  # pybullet's C code prints its argv on connect
         client = bullet_client.BulletClient(connection_mode=p.DIRECT)
     try:
-        with tempfile.TemporaryDirectory() as tmp:
-            for i, m in enumerate(items):
-                obj = Path(tmp) / f"mesh_{i}.obj"
-                _write_obj(
-                    obj,
-                    np.asarray(m.vertices, dtype=np.float64),
-                    np.asarray(m.faces, dtype=np.int64),
-                )
+        for m in items:
+            v = np.asarray(m.vertices, dtype=np.float64).reshape(-1, 3)
+            f = np.asarray(m.faces, dtype=np.int64).reshape(-1, 3)
+            # normals and positions travel together, so a piece keeps its smooth shading
+            vn = np.concatenate([v, _vertex_normals(v, f)], axis=1)  # (V, 6)
+            for piece, piece_faces in _mesh_pieces(vn, f):
                 shape = client.createVisualShape(
-                    p.GEOM_MESH, fileName=str(obj), rgbaColor=list(m.rgba), meshScale=[1, 1, 1]
+                    p.GEOM_MESH,
+                    vertices=piece[:, :3].tolist(),
+                    normals=piece[:, 3:].tolist(),
+                    indices=piece_faces.reshape(-1).tolist(),
+                    rgbaColor=list(m.rgba),
+                    meshScale=[1, 1, 1],
                 )
                 client.createMultiBody(baseMass=0, baseVisualShapeIndex=shape)
         view_matrix = client.computeViewMatrix(
