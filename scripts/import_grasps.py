@@ -10,13 +10,12 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
-from s2hgrasp.config import ConfigError, load_config
-from s2hgrasp.grasps.pipeline import run_import
-from s2hgrasp.grasps.synthesize import SynthConfig
-from s2hgrasp.objects import iter_objects
+from s2hgrasp.cli import check_config_file, check_writable_dir, fail, main_wrapper
 
 
+@main_wrapper("import_grasps.py")
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--annotations", required=True, help="JSON / pickle file or folder")
@@ -31,21 +30,26 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--no-progress", action="store_true")
     parser.add_argument("overrides", nargs="*")
     args = parser.parse_args(argv)
-    try:
-        cfg = load_config(SynthConfig, args.config, args.overrides)
-        summary = run_import(
-            annotations=args.annotations,
-            objects=list(iter_objects(args.objects)),
-            out_dir=args.out,
-            cfg=cfg,
-            units=args.units,
-            flat_hand_mean=not args.mano_mean,
-            frame=args.frame,
-            progress=not args.no_progress,
-        )
-    except (ConfigError, ValueError, OSError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+    if not Path(args.annotations).exists():
+        fail(f"--annotations {args.annotations} does not exist")
+    check_config_file(args.config)
+    check_writable_dir(args.out)
+    from s2hgrasp.config import load_config
+    from s2hgrasp.grasps.pipeline import run_import
+    from s2hgrasp.grasps.synthesize import SynthConfig
+    from s2hgrasp.objects import iter_objects
+
+    cfg = load_config(SynthConfig, args.config, args.overrides)
+    summary = run_import(
+        annotations=args.annotations,
+        objects=list(iter_objects(args.objects)),
+        out_dir=args.out,
+        cfg=cfg,
+        units=args.units,
+        flat_hand_mean=not args.mano_mean,
+        frame=args.frame,
+        progress=not args.no_progress,
+    )
     print(summary.line())
     return 0
 

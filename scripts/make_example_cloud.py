@@ -11,11 +11,15 @@ from __future__ import annotations
 import argparse
 import sys
 
+from s2hgrasp.cli import check_writable_dir, main_wrapper
 
+
+@main_wrapper("make_example_cloud.py")
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default="data/examples", help="output folder")
     args = parser.parse_args(argv)
+    check_writable_dir(args.out)
     from s2hgrasp.capture.example import make_example_capture
 
     made = make_example_capture(out_dir=args.out)

@@ -12,7 +12,10 @@ import argparse
 import sys
 from pathlib import Path
 
+from s2hgrasp.cli import check_input_file, check_writable_dir, main_wrapper
 
+
+@main_wrapper("plot_training.py")
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("run", help="run directory or metrics.jsonl")
@@ -22,14 +25,12 @@ def main(argv: list[str] | None = None) -> int:
     if log.is_dir():
         log = log / "metrics.jsonl"
     out = Path(args.out) if args.out else log.parent / "training.png"
-    try:
-        from s2hgrasp.engine.curves import plot_training_curves
-        from s2hgrasp.engine.logging import read_log
+    check_input_file(log, what="metrics log")
+    check_writable_dir(out.parent, what="--out")
+    from s2hgrasp.engine.curves import plot_training_curves
+    from s2hgrasp.engine.logging import read_log
 
-        panels = plot_training_curves(read_log(log), out_path=out, title=log.parent.name)
-    except (ValueError, FileNotFoundError) as exc:
-        print(f"plot_training.py: error: {exc}", file=sys.stderr)
-        return 2
+    panels = plot_training_curves(read_log(log), out_path=out, title=log.parent.name)
     print(f"wrote {out} ({len(panels)} panels)")
     return 0
 

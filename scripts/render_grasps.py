@@ -8,12 +8,12 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
-from s2hgrasp.grasps.sheet import render_grasp_sheet
-from s2hgrasp.hand import load_hand
-from s2hgrasp.objects import iter_objects
+from s2hgrasp.cli import check_writable_dir, fail, main_wrapper
 
 
+@main_wrapper("render_grasps.py")
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--grasps", required=True, help="folder of grasp files")
@@ -23,18 +23,21 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--hand", default="open", help='"open" or a MANO file')
     parser.add_argument("--size", type=int, default=256, help="tile size in pixels")
     args = parser.parse_args(argv)
-    try:
-        path = render_grasp_sheet(
-            grasp_dir=args.grasps,
-            objects=iter_objects(args.objects),
-            hand=load_hand(args.hand),
-            out=args.out,
-            per_category=args.per_category,
-            size_px=args.size,
-        )
-    except (ValueError, OSError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+    if not Path(args.grasps).is_dir():
+        fail(f"--grasps {args.grasps} is not a folder")
+    check_writable_dir(Path(args.out).parent, what="--out")
+    from s2hgrasp.grasps.sheet import render_grasp_sheet
+    from s2hgrasp.hand import load_hand
+    from s2hgrasp.objects import iter_objects
+
+    path = render_grasp_sheet(
+        grasp_dir=args.grasps,
+        objects=iter_objects(args.objects),
+        hand=load_hand(args.hand),
+        out=args.out,
+        per_category=args.per_category,
+        size_px=args.size,
+    )
     print(path)
     return 0
 

@@ -45,6 +45,17 @@ CASES = [
     ),
     ("export_checkpoint", ["/nonexistent.pt", "{tmp}/x.pt"], 2, "does not exist"),
     ("run_benchmark", ["--split", "view", "--out", "/proc/b"], 2, "cannot write in /proc"),
+    ("plot_training", ["{tmp}/no_run"], 2, "does not exist"),
+    ("render_samples", ["--root", "/nonexistent", "--out", "{tmp}/o"], 2, "is not a folder"),
+    ("render_objects", ["--out", "/proc/x.png"], 2, "cannot write in /proc"),
+    ("grasp_report", ["--grasps", "/nonexistent"], 2, "is not a folder"),
+    ("make_example_cloud", ["--out", "/proc/ex"], 2, "cannot write in /proc"),
+    (
+        "import_grasps",
+        ["--annotations", "/nonexistent.json", "--objects", "procedural:box:0", "--out", "x"],
+        2,
+        "does not exist",
+    ),
 ]
 
 

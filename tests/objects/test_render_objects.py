@@ -50,6 +50,6 @@ def test_bad_seeds_exit_nonzero_with_one_line(tmp_path: Path) -> None:
         text=True,
     )
     assert run.returncode != 0
-    lines = [ln for ln in run.stderr.splitlines() if ln.startswith("render_objects:")]
+    lines = [ln for ln in run.stderr.splitlines() if ln.startswith("render_objects.py: error: ")]
     assert len(lines) == 1 and "Traceback" not in run.stderr
     assert not (tmp_path / "x.png").exists()
