@@ -1,4 +1,5 @@
-"""Nearest neighbours on point clouds: kNN, ball query, farthest point sampling, Chamfer distance.
+"""Nearest neighbours on point clouds: kNN, ball query, farthest point sampling, Chamfer distance,
+and a candidate grid for many repeated nearest-point queries against one fixed cloud.
 
 The one place in the project for these ops (STYLE.md, item 7). Pure PyTorch, batched, CPU and
 CUDA from the same code. Neighbour *indices* are computed without autograd (they are piecewise
@@ -32,6 +33,9 @@ __all__ = [
     "ball_query",
     "farthest_point_sample",
     "chamfer_distance",
+    "PointGrid",
+    "build_point_grid",
+    "grid_nearest",
 ]
 
 
@@ -242,3 +246,98 @@ def chamfer_distance(
 
     distance = masked_mean(x_to_y, x_mask) + masked_mean(y_to_x, y_mask)
     return ChamferResult(distance=distance, x_to_y=x_to_y, y_to_x=y_to_x)
+
+
+@dataclasses.dataclass(frozen=True)
+class PointGrid:
+    """Candidate nearest points of a fixed cloud, tabulated on a regular grid of cubic cells.
+
+    Built once (:func:`build_point_grid`), it answers nearest-point queries in O(c) per query
+    (:func:`grid_nearest`) instead of O(N): the use is an optimizer that asks for the nearest
+    object point of every hand vertex hundreds of times against the same cloud.
+
+    lo: (B, 3) float, the grid's lower corner; cell: (B,) float, cell edge length;
+    size: G, cells per axis; candidates: (B, G³, c) int32, indices of the c points nearest
+    to each cell centre (flat cell index (i G + j) G + k for x, y, z cell indices i, j, k);
+    candidate_points: (B · G³, c, 4) float, those points' coordinates and squared norms,
+    stored contiguously per cell so that a query reads one block.
+    """
+
+    lo: torch.Tensor
+    cell: torch.Tensor
+    size: int
+    candidates: torch.Tensor
+    candidate_points: torch.Tensor
+
+
+def build_point_grid(
+    points: torch.Tensor,
+    *,
+    padding: float,
+    size: int = 32,
+    candidates: int = 32,
+    chunk: int = 4096,
+) -> PointGrid:
+    """Tabulate the ``candidates`` nearest points of each cell centre of a G³ grid.
+
+    points: (B, N, 3) float; padding: metres added around the cloud's bounding box (the grid
+    is the cube of that padded box); size: G; candidates: c (clamped to N).
+
+    Accuracy: the nearest point p* of a query q in a cell with centre x satisfies
+    |x − p*| ≤ d₁(x) + √3 · cell, so the answer is exact whenever the c nearest points of x
+    reach that far; otherwise, and for queries outside the grid (answered from the nearest
+    border cell), it is the nearest among the candidates: a true point of the cloud, at a
+    distance at least the true nearest distance.
+    """
+    _check_points("points", points)
+    if size < 1 or candidates < 1 or padding < 0:
+        raise ValueError(
+            f"need size >= 1, candidates >= 1, padding >= 0; got {size}, {candidates}, {padding}"
+        )
+    B, N, _ = points.shape
+    c = min(candidates, N)
+    with torch.no_grad():
+        pts = points.detach()
+        lo_box = pts.min(dim=1).values - padding  # (B, 3)
+        hi_box = pts.max(dim=1).values + padding
+        cell = (hi_box - lo_box).max(dim=1).values / size  # (B,)
+        lo = (lo_box + hi_box) / 2 - cell[:, None] * size / 2
+        g = torch.arange(size, device=pts.device, dtype=pts.dtype) + 0.5
+        ijk = torch.stack(torch.meshgrid(g, g, g, indexing="ij"), dim=-1).reshape(-1, 3)
+        table = torch.empty(B, size**3, c, dtype=torch.int32, device=pts.device)
+        for start in range(0, size**3, chunk):
+            centres = lo[:, None] + ijk[None, start : start + chunk] * cell[:, None, None]
+            d = _rank_distance(centres, pts)  # (B, chunk, N)
+            idx = torch.topk(d, c, dim=-1, largest=False, sorted=False).indices
+            table[:, start : start + chunk] = idx.to(torch.int32)
+        cand = gather_points(pts, table.long())  # (B, G³, c, 3)
+        cand = torch.cat([cand, cand.square().sum(-1, keepdim=True)], dim=-1)
+    return PointGrid(
+        lo=lo, cell=cell, size=size, candidates=table, candidate_points=cand.view(-1, c, 4)
+    )
+
+
+def grid_nearest(grid: PointGrid, query: torch.Tensor, points: torch.Tensor) -> torch.Tensor:
+    """Index of the nearest candidate point of each query (no gradient: indices).
+
+    grid: built on ``points``; query: (B, S, 3) float; points: (B, N, 3), the cloud of the
+    grid. Returns idx (B, S) long (see :func:`build_point_grid` for when it is exact).
+    """
+    _check_points("query", query)
+    B, S, _ = query.shape
+    if grid.candidates.shape[0] != B or points.shape[0] != B:
+        raise ValueError(
+            f"query has batch {B}, the grid {grid.candidates.shape[0]}, points {points.shape[0]}"
+        )
+    G = grid.size
+    with torch.no_grad():
+        q = query.detach()
+        ijk = ((q - grid.lo[:, None]) / grid.cell[:, None, None]).floor().clamp_(0, G - 1).long()
+        flat = (ijk[..., 0] * G + ijk[..., 1]) * G + ijk[..., 2]  # (B, S)
+        flat = flat + torch.arange(B, device=q.device).unsqueeze(1) * G**3
+        cand = grid.candidate_points.index_select(0, flat.view(-1))  # (B·S, c, 4)
+        # |p|² − 2 p·q ranks the candidates by distance to q (|q|² is the same for all).
+        qh = torch.cat([-2 * q, torch.ones_like(q[..., :1])], dim=-1).view(B * S, 4, 1)
+        best = torch.bmm(cand, qh).argmin(dim=1)  # (B·S, 1)
+        table = grid.candidates.view(B * G**3, -1)
+        return table.index_select(0, flat.view(-1)).gather(1, best.int()).view(B, S).long()

@@ -38,7 +38,14 @@ import weakref
 import torch
 from torch import Tensor
 
-from s2hgrasp.geometry.knn import farthest_point_sample, gather_points, knn_points
+from s2hgrasp.geometry.knn import (
+    PointGrid,
+    build_point_grid,
+    farthest_point_sample,
+    gather_points,
+    grid_nearest,
+    knn_points,
+)
 from s2hgrasp.grasps import energy as synth_energy
 from s2hgrasp.hand.params import HAND_DIM, HAND_POSE
 
@@ -78,10 +85,13 @@ class ObjectSurface:
 
     points: (B, M, 3) float, camera-frame metres (observed ∪ completion points).
     normals: (B, M, 3) float, unit, pointing out of the object.
+    grid: optional nearest-point lookup built on ``points`` (:func:`object_surface` builds
+    one): queries cost O(candidates) instead of O(M); None searches all points.
     """
 
     points: Tensor
     normals: Tensor
+    grid: PointGrid | None = None
 
     def __post_init__(self) -> None:
         if self.points.ndim != 3 or self.points.shape[-1] != 3:
@@ -209,6 +219,8 @@ def object_surface(
     k: int = 16,
     max_points: int | None = 2048,
     generator: torch.Generator | None = None,
+    grid_padding: float | None = 0.04,
+    grid_size: int = 32,
 ) -> ObjectSurface:
     """The :class:`ObjectSurface` of object points.
 
@@ -217,6 +229,12 @@ def object_surface(
     sampling from index 0 by default (deterministic, even coverage), or a random subset drawn
     with ``generator`` when one is given (faster, reproducible for a seeded generator).
     k: neighbours for :func:`estimate_normals`.
+    grid_padding: metres; builds a ``grid_size``³ nearest-point lookup over the points'
+    bounding box padded by this much (None: no lookup, every query searches all points).
+    Queries within the padded box get their exact nearest point but for rare cases (see
+    :func:`s2hgrasp.geometry.knn.build_point_grid`); farther queries get a point at least as
+    far as the nearest. Keep it above ``max_depth`` and ``pull_radius`` (both count only
+    vertices closer than that to the object), so the energy terms are unaffected.
     """
     _check_cloud("points", points)
     B, M, _ = points.shape
@@ -233,7 +251,10 @@ def object_surface(
             ).to(points.device)
         points = gather_points(points, idx)
     points = points.detach()
-    return ObjectSurface(points=points, normals=estimate_normals(points, k=k))
+    grid = None
+    if grid_padding is not None:
+        grid = build_point_grid(points, padding=grid_padding, size=grid_size)
+    return ObjectSurface(points=points, normals=estimate_normals(points, k=k), grid=grid)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -259,9 +280,12 @@ def _nearest(query: Tensor, surface: ObjectSurface) -> _Nearest:
         raise ValueError(
             f"query has {query.shape[0]} scenes, the surface {surface.points.shape[0]}"
         )
-    idx = knn_points(query, surface.points, 1).idx  # (B, Q, 1)
-    p = gather_points(surface.points, idx)[:, :, 0]
-    n = gather_points(surface.normals, idx)[:, :, 0]
+    if surface.grid is not None:
+        idx = grid_nearest(surface.grid, query, surface.points)  # (B, Q)
+    else:
+        idx = knn_points(query, surface.points, 1).idx[..., 0]
+    p = gather_points(surface.points, idx)
+    n = gather_points(surface.normals, idx)
     return _Nearest(offset=query - p.detach(), normal=n.detach())
 
 
@@ -364,9 +388,7 @@ def joint_limit_energy(hand_pose: Tensor, limits) -> Tensor:
 class _Skeleton:
     """Points along the finger bones and the cross-finger pairs to test."""
 
-    bone_a: Tensor  # (S,) long keypoint ids
-    bone_b: Tensor  # (S,) long
-    t: Tensor  # (S,) float position along the bone
+    weights: Tensor  # (S, 21): point s = Σ_j weights[s, j] keypoint_j (two nonzeros a row)
     pair_i: Tensor  # (Q,) long
     pair_j: Tensor  # (Q,) long
 
@@ -382,9 +404,9 @@ def _hand_cache(hand) -> dict:
 
 
 def _skeleton_points(joints: Tensor, sk: _Skeleton) -> Tensor:
-    """joints (..., 21, 3) -> (..., S, 3)."""
-    a, b = joints[..., sk.bone_a, :], joints[..., sk.bone_b, :]
-    return a + sk.t.unsqueeze(-1) * (b - a)
+    """joints (N, 21, 3) -> (N, S, 3). A matrix product: its backward is one more, where
+    gathering the bone ends would scatter-add."""
+    return torch.matmul(sk.weights, joints)
 
 
 def _skeleton(hand, *, distance: float, device: torch.device, dtype: torch.dtype) -> _Skeleton:
@@ -404,16 +426,20 @@ def _skeleton(hand, *, distance: float, device: torch.device, dtype: torch.dtype
         bone_b.append(chain[-1])
         ts.append(1.0)
         finger.append(f)
+    S = len(ts)
+    w = torch.zeros(S, 21, dtype=dtype, device=device)
+    rows = torch.arange(S, device=device)
+    t = torch.tensor(ts, dtype=dtype, device=device)
+    w[rows, torch.tensor(bone_a, device=device)] += 1 - t
+    w[rows, torch.tensor(bone_b, device=device)] += t
     sk = _Skeleton(
-        bone_a=torch.tensor(bone_a, device=device),
-        bone_b=torch.tensor(bone_b, device=device),
-        t=torch.tensor(ts, device=device, dtype=dtype),
+        weights=w,
         pair_i=torch.zeros(0, dtype=torch.long, device=device),
         pair_j=torch.zeros(0, dtype=torch.long, device=device),
     )
     with torch.no_grad():
         rest = hand.forward_vector(torch.zeros(1, HAND_DIM, device=hand.device, dtype=hand.dtype))
-        pts = _skeleton_points(rest.joints[0].to(device=device, dtype=dtype), sk)
+        pts = _skeleton_points(rest.joints.to(device=device, dtype=dtype), sk)[0]
     fid = torch.tensor(finger, device=device)
     i, j = torch.triu_indices(len(ts), len(ts), offset=1, device=device)
     keep = (fid[i] != fid[j]) & ((pts[i] - pts[j]).norm(dim=-1) >= distance)

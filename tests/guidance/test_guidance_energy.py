@@ -331,3 +331,13 @@ def test_grasp_energy_batched_equals_per_scene(hand, scene):
             assert torch.allclose(getattr(both, f.name)[b], getattr(alone, f.name)[0], atol=1e-6), (
                 f.name
             )
+
+
+def test_grid_lookup_gives_the_brute_force_energy(hand, scene):
+    box, plane = scene
+    assert box.grid is not None
+    brute = ObjectSurface(points=box.points, normals=box.normals)
+    H = _random_hands(1, 4, shift_y=-0.01)
+    a = grasp_energy(H, hand=hand, surface=box, plane=plane, weights=EnergyWeights())
+    b = grasp_energy(H, hand=hand, surface=brute, plane=plane, weights=EnergyWeights())
+    assert torch.allclose(a.total, b.total, rtol=1e-3, atol=1e-6)
