@@ -260,6 +260,30 @@ def _pid_alive(pid: int) -> bool:
     return True
 
 
+def _pid_start(pid: int) -> int | None:
+    """The start time of process ``pid`` (clock ticks since boot; Linux), None if unknown.
+
+    Stored in the lock so that a dead holder whose pid was reused is still seen as dead.
+    """
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return None
+    fields = stat[stat.rfind(")") + 2 :].split()  # after "pid (comm) ": state is field 3
+    try:
+        return int(fields[19])  # field 22: starttime
+    except (IndexError, ValueError):
+        return None
+
+
+def _holder_alive(held: dict[str, Any]) -> bool:
+    if not _pid_alive(held["pid"]):
+        return False
+    started = held.get("pid_start")
+    now = _pid_start(held["pid"])
+    return started is None or now is None or started == now
+
+
 def _read_lock(path: Path) -> dict[str, Any] | None:
     try:
         data = json.loads(path.read_text())
@@ -272,7 +296,8 @@ def acquire_run_lock(run_dir: str | Path) -> RunLock:
     """Take ``run_dir/train.lock`` (created with O_CREAT | O_EXCL, holding pid, host, start).
 
     A lock held by a live process raises :class:`RunDirInUse` naming it; a lock of a process
-    that no longer exists on this host is taken over, with a note on stderr. A lock written by
+    that no longer exists on this host (or whose pid now belongs to a process started later)
+    is taken over, with a note on stderr. A lock written by
     another host cannot be checked and is never taken over.
     """
     run_dir = Path(run_dir)
@@ -284,6 +309,7 @@ def acquire_run_lock(run_dir: str | Path) -> RunLock:
         "pid": os.getpid(),
         "host": host,
         "started": time.strftime("%Y-%m-%d %H:%M:%S"),
+        "pid_start": _pid_start(os.getpid()),
         "token": token,
     }
     for _ in range(5):
@@ -301,7 +327,7 @@ def acquire_run_lock(run_dir: str | Path) -> RunLock:
                         f"run directory {run_dir} is being locked by another process ({path})"
                     ) from None
                 print(f"note: {path} is unreadable; taking it over", file=sys.stderr)
-            elif held.get("host") == host and not _pid_alive(held["pid"]):
+            elif held.get("host") == host and not _holder_alive(held):
                 print(
                     f"note: taking over the lock of {run_dir} left by pid {held['pid']}, "
                     f"which is gone (started {held.get('started', '?')})",

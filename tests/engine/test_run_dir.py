@@ -74,6 +74,17 @@ def test_a_dead_holders_lock_is_taken_over(tmp_path, capsys):
     assert not (run / LOCK_NAME).exists()
 
 
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc")
+def test_a_reused_pid_does_not_keep_a_stale_lock(tmp_path):
+    """The holder died and its pid now names another (here: this) process, started later."""
+    run = tmp_path / "x"
+    run.mkdir()
+    held = {"pid": os.getpid(), "host": socket.gethostname(), "started": "s", "pid_start": 1}
+    (run / LOCK_NAME).write_text(json.dumps(held))
+    lock = acquire_run_lock(run)
+    assert json.loads((run / LOCK_NAME).read_text())["token"] == lock.token
+
+
 def test_a_lock_of_another_host_is_never_taken_over(tmp_path):
     run = tmp_path / "x"
     run.mkdir()
