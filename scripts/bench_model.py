@@ -1,7 +1,7 @@
 """Benchmark the S2HGrasp networks: encoders (vs. a yanx27-style PointNet++), training, sampling.
 
     python scripts/bench_model.py [--device cpu|cuda|auto] [--batch-size 32] [--repeats 3]
-                                  [--no-reference] [--threads N]
+                                  [--no-reference] [--threads N] [--parts solvers]
 
 Prints a table (seconds per call and rates). On CPU it times "cpu"; with --device auto it also
 times CUDA when present.
@@ -29,7 +29,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--threads", type=int, default=None, help="torch CPU threads")
     ap.add_argument("--hand", default="open", help='"open" or a MANO-format file')
     ap.add_argument(
-        "--parts", default="encoders,train,sample", help="comma list of encoders,train,sample"
+        "--parts",
+        default="encoders,train,sample,solvers",
+        help="comma list of encoders,train,sample,solvers (solvers: the denoiser step with the "
+        "scene memory shared vs repeated per grasp, and DDIM 50 vs DPM-Solver++ 10 for 16 grasps)",
     )
     args = ap.parse_args(argv)
     if args.threads is not None:

@@ -18,12 +18,14 @@ from collections.abc import Callable
 import torch
 from torch import nn
 
+from s2hgrasp.diffusion.solvers import make_sampler
+from s2hgrasp.hand.params import HAND_DIM
 from s2hgrasp.models.pointnet2 import SetAbstraction, mlp_layers
 from s2hgrasp.models.s2hgrasp_net import S2HGraspConfig, S2HGraspNet
 from s2hgrasp.models.scene_encoder import SceneEncoder, SceneEncoderConfig
 from s2hgrasp.models.synthetic import make_synthetic_batch
 
-__all__ = ["BenchRow", "run_benchmark", "format_table"]
+__all__ = ["BenchRow", "format_table", "run_benchmark", "sampling_rows"]
 
 # -- the reference (yanx27-style) ops --------------------------------------------------------
 
@@ -202,13 +204,14 @@ def run_benchmark(
     include_reference: bool = True,
     sample_steps: tuple[int, ...] = (10, 50, 100),
     sample_grasps: tuple[int, ...] = (1, 16),
-    parts: tuple[str, ...] = ("encoders", "train", "sample"),
+    parts: tuple[str, ...] = ("encoders", "train", "sample", "solvers"),
     report: Callable[[BenchRow], None] | None = None,
 ) -> list[BenchRow]:
     """Time the encoders (fwd+bwd), a full training step and DDIM sampling on ``device``.
 
-    parts: which of "encoders", "train", "sample" to run; report: called with each row as soon
-    as it is measured (progress on slow machines).
+    parts: which of "encoders", "train", "sample", "solvers" (``sampling_rows``: the denoiser
+    step before / after the shared scene memory, DDIM 50 vs DPM-Solver++ 10 for 16 grasps) to
+    run; report: called with each row as soon as it is measured (progress on slow machines).
     """
     torch.manual_seed(0)
     dev = str(device)
@@ -260,6 +263,63 @@ def run_benchmark(
             )
             name = f"sample {k} grasp(s) of 1 scene, {steps} DDIM steps"
             add(BenchRow(name, dev, s, k / s, "grasps/s"))
+    if "solvers" in parts:
+        for row in sampling_rows(model=model, points=one, repeats=repeats):
+            add(row)
+    return rows
+
+
+def sampling_rows(
+    *,
+    model: S2HGraspNet,
+    points: torch.Tensor,
+    num_grasps: int = 16,
+    repeats: int = 3,
+    solvers: tuple[tuple[str, int], ...] = (("ddim", 50), ("dpmsolver++", 10)),
+) -> list[BenchRow]:
+    """The denoiser's cost per step for K grasps of one scene, with the scene memory projected
+    once per scene (now) and repeated per grasp through ``nn.TransformerDecoder`` (before),
+    and K grasps end to end (encode + solver loop) for each (solver, steps) of ``solvers``.
+
+    points: (1, N, 3) one scene cloud, camera frame, metres.
+    """
+    device = points.device
+    dev = str(device)
+    den = model.denoiser
+    model.eval()
+    K = num_grasps
+    rows = []
+    with torch.no_grad():
+        scene, _ = model.encode(points)
+        tokens = den.memory_tokens(scene)
+        memory = den.memory(scene)
+        x = torch.randn(K, HAND_DIM, device=device)
+        t = torch.full((K,), 500, dtype=torch.long, device=device)
+        steps = [
+            ("memory per scene (SceneMemory)", lambda: den(x, t, memory=memory)),
+            ("memory repeated per grasp (before)", lambda: den.forward_reference(x, t, tokens)),
+        ]
+        for what, fn in steps:
+            s = _time(fn, device, repeats)
+            rows.append(BenchRow(f"denoiser step, K={K}: {what}", dev, s, 1 / s, "steps/s"))
+
+        def run(kind: str, n: int) -> None:
+            scene, _ = model.encode(points)
+            mem = den.memory(scene)
+            sampler = make_sampler(kind, model.schedule, clip_sample=model.cfg.diffusion.clip_x0)
+            sampler.set_timesteps(n)
+            h = torch.randn(K, HAND_DIM, device=device)
+            for step_t in sampler.timesteps.tolist():
+                tb = torch.full((K,), step_t, dtype=torch.long, device=device)
+                h = sampler.step(den(h, tb, memory=mem), step_t, h).prev_sample
+
+        for kind, n in solvers:
+            s = _time(lambda kind=kind, n=n: run(kind, n), device, repeats)
+            rows.append(
+                BenchRow(
+                    f"sample {K} grasps of 1 scene, {kind} {n} steps", dev, s, K / s, "grasps/s"
+                )
+            )
     return rows
 
 
