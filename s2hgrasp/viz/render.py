@@ -14,6 +14,7 @@ draws the shipped open hand in its demo poses and shapes plus a contact sheet.
 from __future__ import annotations
 
 import contextlib
+import gc
 import os
 import sys
 from collections.abc import Iterator, Sequence
@@ -69,6 +70,20 @@ def _quiet_stdout() -> Iterator[None]:
         finally:
             os.dup2(saved, 1)
             os.close(saved)
+
+
+@contextlib.contextmanager
+def _gc_paused() -> Iterator[None]:
+    """Pause the cyclic garbage collector: turning arrays into the nested lists pybullet takes
+    allocates ~10^4 lists per mesh, which sets off collections that walk the whole heap (torch
+    makes it large) and cost ten times the conversion itself."""
+    was_enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was_enabled:
+            gc.enable()
 
 
 def _vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
@@ -168,14 +183,15 @@ def render_meshes(
             # normals and positions travel together, so a piece keeps its smooth shading
             vn = np.concatenate([v, _vertex_normals(v, f)], axis=1)  # (V, 6)
             for piece, piece_faces in _mesh_pieces(vn, f):
-                shape = client.createVisualShape(
-                    p.GEOM_MESH,
-                    vertices=piece[:, :3].tolist(),
-                    normals=piece[:, 3:].tolist(),
-                    indices=piece_faces.reshape(-1).tolist(),
-                    rgbaColor=list(m.rgba),
-                    meshScale=[1, 1, 1],
-                )
+                with _gc_paused():
+                    shape = client.createVisualShape(
+                        p.GEOM_MESH,
+                        vertices=piece[:, :3].tolist(),
+                        normals=piece[:, 3:].tolist(),
+                        indices=piece_faces.reshape(-1).tolist(),
+                        rgbaColor=list(m.rgba),
+                        meshScale=[1, 1, 1],
+                    )
                 client.createMultiBody(baseMass=0, baseVisualShapeIndex=shape)
         view_matrix = client.computeViewMatrix(
             cameraEyePosition=eye.tolist(),
