@@ -207,10 +207,20 @@ def check_resumable(ckpt: Checkpoint, *, path: str | Path, config: Any) -> None:
     if config is None:
         return
     run = config_to_dict(config) if not isinstance(config, dict) else config
+    stored = ckpt.config
+    if not isinstance(config, dict):
+        # Through the dataclass, so that a field added since the checkpoint (with its default)
+        # is not a difference; a stored key the schema no longer has stays visible.
+        from s2hgrasp.config import from_dict
+
+        try:
+            stored = config_to_dict(from_dict(type(config), ckpt.config))
+        except ConfigError:
+            pass
     theirs, ours = {}, {}
     for section in MODEL_SECTIONS:
-        if section in run or section in ckpt.config:
-            theirs.update(_flatten(ckpt.config.get(section), section))
+        if section in run or section in stored:
+            theirs.update(_flatten(stored.get(section), section))
             ours.update(_flatten(run.get(section), section))
     missing = object()
     diffs = [

@@ -221,3 +221,21 @@ def test_train_cli_names_the_model_keys_that_differ_from_the_checkpoint(tmp_path
     # The same keys with a path: the checkpoint's config plus a changed override.
     assert main(["--resume", str(tmp_path / "runs" / "r" / "ckpt_last.pt"), "arch=graspcvae"]) == 2
     assert "arch s2hgrasp != graspcvae" in capsys.readouterr().err
+
+
+def test_resume_check_fills_fields_added_since_the_checkpoint(tmp_path):
+    """An older checkpoint lacks a model field that now has a default: not a difference."""
+    from s2hgrasp.config import config_to_dict
+    from s2hgrasp.engine.checkpoint import Checkpoint, check_resumable
+
+    cfg = tiny_config(tmp_path)
+    stored = config_to_dict(cfg)
+    del stored["model"]["hidden"]  # written before the field existed
+    ckpt = Checkpoint(
+        config=stored, model={}, optimizer={}, scheduler={}, state=TrainState(), rng=[],
+        metrics={}, accumulators=[],
+    )  # fmt: skip
+    check_resumable(ckpt, path="old.pt", config=cfg)  # the default equals this run's value
+    cfg.model.hidden = 12
+    with pytest.raises(ValueError, match=r"model\.hidden 16 != 12"):
+        check_resumable(ckpt, path="old.pt", config=cfg)
