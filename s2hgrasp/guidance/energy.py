@@ -147,37 +147,52 @@ def _check_cloud(name: str, x: Tensor) -> None:
 
 
 def estimate_normals(
-    points: Tensor, *, k: int = 16, confident_cos: float = 0.3, max_rounds: int = 128
+    points: Tensor,
+    *,
+    k: int = 16,
+    observed: Tensor | None = None,
+    viewpoint: Tensor | None = None,
+    confident_cos: float = 0.3,
+    max_rounds: int = 128,
 ) -> Tensor:
     """Unit outward normals of a point sample by local PCA.
 
     points: (B, M, 3) float, metres; k: neighbours per point (itself included, clamped to M).
-    Returns (B, M, 3) unit normals (no gradient).
+    observed: (B, M) bool or None, the points the camera saw (the single-view cloud's own
+    object points, as opposed to completion points); viewpoint: (B, 3) or (3,) camera
+    position, default the origin (the camera frame's). Returns (B, M, 3) unit normals (no
+    gradient).
 
     Direction: the eigenvector of the smallest eigenvalue of the covariance of the k nearest
-    neighbours. Orientation, in two steps:
+    neighbours. Orientation, in three steps:
 
-    1. where the direction from the cloud's centroid to the point is clearly along or against
-       the normal (|cos| > ``confident_cos``), the normal is flipped to point away from the
-       centroid; the most confident point of each cloud is always seeded this way;
-    2. the other points (tangent to the centroid direction: the sides of elongated objects,
-       a flat plate) take the sign that agrees with their already oriented neighbours,
-       propagated over the kNN graph for up to ``max_rounds`` rounds; any left (a component
-       with no seed) falls back to the centroid rule.
+    1. seeds. With ``observed``: observed points face the viewpoint (a surface seen from the
+       camera faces it; right on concave parts too, e.g. the inside of a bowl seen through
+       its opening), except those seen at a grazing angle (|cos| < 0.3 between the normal
+       and the view ray), which are left to step 2. Points not observed, or all points
+       without ``observed``: where the direction from the cloud's centroid to the point is
+       clearly along or against the normal (|cos| > ``confident_cos``), the normal points
+       away from the centroid (without ``observed``, the most confident point of each cloud
+       is always a seed);
+    2. the other points take the sign of their oriented neighbours, propagated over the kNN
+       graph for up to ``max_rounds`` rounds. Only neighbours near the point's tangent plane
+       (|cos| < 0.5 between the offset and the normal: not on the far face of a thin wall)
+       with a nearly parallel normal (|n_i·n_j| > 0.5: not across a sharp edge) vote;
+    3. points no vote reached fall back to the centroid rule.
 
-    Neighbours along the point's normal (|cos| ≥ 0.5 between the offset and the normal) do
-    not vote: on a thin wall they lie on the other face, whose normal is opposite.
-
-    Failure case: concave parts. The inner wall of a bowl or mug, or the inside of a handle,
-    faces the centroid, and step 1 confidently orients it into the material; propagation does
-    not correct confident points. Points on two close sheets (a wall thinner than the kNN
-    neighbourhood) mix both sides in their PCA.
+    Failure cases: concave parts that no seed reaches through a smooth sheet, e.g. without
+    ``observed``, or the hidden inner wall of a mug in the completion points. The centroid
+    rule orients them confidently into the material, so a hand near them reads as inside.
+    Walls thinner than the kNN neighbourhood (about 2 sample spacings) mix both faces in the
+    PCA and give tilted normals of either sign.
     """
     _check_cloud("points", points)
     B, M, _ = points.shape
-    k = max(3, min(k, M)) if M >= 3 else M
     if M < 3:
         raise ValueError(f"need at least 3 points to estimate normals, got {M}")
+    if observed is not None and observed.shape != (B, M):
+        raise ValueError(f"observed must be ({B}, {M}), got {tuple(observed.shape)}")
+    k = max(3, min(k, M))
     with torch.no_grad():
         pts = points.detach()
         idx = knn_points(pts, pts, k).idx  # (B, M, k)
@@ -188,28 +203,40 @@ def estimate_normals(
 
         radial = torch.nn.functional.normalize(pts - pts.mean(dim=1, keepdim=True), dim=-1)
         cos = (normals * radial).sum(-1)  # (B, M)
-        sign = torch.where(cos < 0, -1.0, 1.0).to(pts.dtype)
-        resolved = cos.abs() > confident_cos
-        best = cos.abs().argmax(dim=1)  # (B,)
-        resolved[torch.arange(B, device=pts.device), best] = True
+        centroid_sign = torch.where(cos < 0, -1.0, 1.0).to(pts.dtype)
+        if observed is not None:
+            eye = torch.zeros(3, dtype=pts.dtype, device=pts.device)
+            if viewpoint is not None:
+                eye = viewpoint.to(dtype=pts.dtype, device=pts.device)
+            eye = eye.expand(B, 3).unsqueeze(1)  # (B, 1, 3)
+            towards = (normals * torch.nn.functional.normalize(eye - pts, dim=-1)).sum(-1)
+            # A surface seen at a grazing angle gives no reliable side: leave it to the rest.
+            obs = observed.to(device=pts.device, dtype=torch.bool)
+            seen = obs & (towards.abs() > 0.3)
+            sign = torch.where(seen, torch.where(towards < 0, -1.0, 1.0), centroid_sign)
+            sign = sign.to(pts.dtype)
+            resolved = seen | (~obs & (cos.abs() > confident_cos))
+        else:
+            sign = centroid_sign
+            resolved = cos.abs() > confident_cos
+            best = cos.abs().argmax(dim=1)  # (B,)
+            resolved[torch.arange(B, device=pts.device), best] = True
         normals = normals * torch.where(resolved, sign, 1.0).unsqueeze(-1)
-        # Only neighbours near the point's tangent plane vote: a neighbour straight along the
-        # normal is on another sheet (the far side of a thin wall) and faces the other way.
         offset = torch.nn.functional.normalize(nbr - pts.unsqueeze(2), dim=-1)
-        same_sheet = ((offset * normals.unsqueeze(2)).sum(-1).abs() < 0.5).to(pts.dtype)
+        same_sheet = (offset * normals.unsqueeze(2)).sum(-1).abs() < 0.5  # (B, M, k)
         for _ in range(max_rounds):
             if bool(resolved.all()):
                 break
             oriented = normals * resolved.unsqueeze(-1).to(pts.dtype)
             agree = (gather_points(oriented, idx) * normals.unsqueeze(2)).sum(-1)  # (B, M, k)
-            vote = (agree * same_sheet).sum(-1)
-            newly = ~resolved & (vote.abs() > 1e-6)
+            vote = (agree * (same_sheet & (agree.abs() > 0.5))).sum(-1)
+            newly = ~resolved & (vote != 0)
             if not bool(newly.any()):
                 break
             flip = torch.where(newly & (vote < 0), -1.0, 1.0).to(pts.dtype)
             normals = normals * flip.unsqueeze(-1)
             resolved = resolved | newly
-        normals = normals * torch.where(resolved, 1.0, sign).unsqueeze(-1)
+        normals = normals * torch.where(resolved, 1.0, centroid_sign).unsqueeze(-1)
     return normals
 
 
@@ -221,6 +248,8 @@ def object_surface(
     generator: torch.Generator | None = None,
     grid_padding: float | None = 0.04,
     grid_size: int = 32,
+    observed: Tensor | None = None,
+    viewpoint: Tensor | None = None,
 ) -> ObjectSurface:
     """The :class:`ObjectSurface` of object points.
 
@@ -228,7 +257,10 @@ def object_surface(
     max_points: subsample to at most this many points (None keeps all): farthest point
     sampling from index 0 by default (deterministic, even coverage), or a random subset drawn
     with ``generator`` when one is given (faster, reproducible for a seeded generator).
-    k: neighbours for :func:`estimate_normals`.
+    k: neighbours for :func:`estimate_normals`; observed: (B, M) bool, the points the camera
+    saw (not completion points), and viewpoint: (B, 3) or (3,) the camera position (default
+    the camera-frame origin): with them the observed normals face the camera, which orients
+    concave visible parts right (see :func:`estimate_normals`). Give them when you can.
     grid_padding: metres; builds a ``grid_size``³ nearest-point lookup over the points'
     bounding box padded by this much (None: no lookup, every query searches all points).
     Queries within the padded box get their exact nearest point but for rare cases (see
@@ -238,6 +270,8 @@ def object_surface(
     """
     _check_cloud("points", points)
     B, M, _ = points.shape
+    if observed is not None and observed.shape != (B, M):
+        raise ValueError(f"observed must be ({B}, {M}), got {tuple(observed.shape)}")
     if max_points is not None and M > max_points:
         if generator is None:
             idx = farthest_point_sample(points, max_points)
@@ -250,11 +284,14 @@ def object_surface(
                 ]
             ).to(points.device)
         points = gather_points(points, idx)
+        if observed is not None:
+            observed = torch.gather(observed.to(idx.device), 1, idx)
     points = points.detach()
     grid = None
     if grid_padding is not None:
         grid = build_point_grid(points, padding=grid_padding, size=grid_size)
-    return ObjectSurface(points=points, normals=estimate_normals(points, k=k), grid=grid)
+    normals = estimate_normals(points, k=k, observed=observed, viewpoint=viewpoint)
+    return ObjectSurface(points=points, normals=normals, grid=grid)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -341,3 +341,24 @@ def test_grid_lookup_gives_the_brute_force_energy(hand, scene):
     a = grasp_energy(H, hand=hand, surface=box, plane=plane, weights=EnergyWeights())
     b = grasp_energy(H, hand=hand, surface=brute, plane=plane, weights=EnergyWeights())
     assert torch.allclose(a.total, b.total, rtol=1e-3, atol=1e-6)
+
+
+def test_observed_points_face_the_camera_on_a_concave_bowl():
+    # The inside of a hemispherical bowl, opening toward the camera at the origin: the surface
+    # seen is concave, and its outward normals (out of the material, into the cavity) point
+    # back toward the bowl's centre. The centroid rule gets most of them wrong.
+    centre = torch.tensor([0.0, 0.0, 0.5])
+    d = fibonacci_sphere(2000, 1.0)
+    d = d[d[:, 2] > 0.05]  # the far half: what the camera sees of the inside
+    pts = (centre + 0.06 * d)[None]
+    seen = torch.ones(pts.shape[:2], dtype=torch.bool)
+    with_view = (estimate_normals(pts, observed=seen)[0] * -d).sum(-1)
+    assert (with_view > 0.9).float().mean() > 0.98
+    centroid_only = (estimate_normals(pts)[0] * -d).sum(-1)
+    assert (centroid_only < 0).float().mean() > 0.5
+    surf = object_surface(pts, observed=seen, max_points=500)
+    assert surf.points.shape == (1, 500, 3)
+    # A point in the cavity is outside the object; one behind the bowl's wall is inside.
+    q = torch.stack([centre + torch.tensor([0.0, 0.0, 0.03]), centre + torch.tensor([0, 0, 0.065])])
+    sd = signed_distance(q[None], surf)[0]
+    assert sd[0] > 0 and sd[1] < 0
