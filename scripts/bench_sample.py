@@ -8,7 +8,8 @@ DDIM 50 / 20 / 10 and DPM-Solver++ 10 / 20 steps: read + preprocess, sampling, w
 (every file sample.py writes), and their total with the model load (import excluded). Each
 setting runs once, after one untimed warm-up run of the whole pipeline; the machine's load
 average is printed with the table (the numbers are wall times on a possibly shared machine).
---cli also times ``scripts/sample.py`` itself in a fresh process (import included).
+--cli also times ``scripts/sample.py`` itself in a fresh process (import included; --threads
+reaches it as OMP_NUM_THREADS).
 The model is the shipped checkpoint (``s2hgrasp.pretrained.SHIPPED_CHECKPOINT``).
 """
 
@@ -121,8 +122,11 @@ def main(argv: list[str] | None = None) -> int:
                     "--steps",
                     str(steps),
                 ]
+                env = dict(os.environ)
+                if args.threads is not None:  # torch reads it at start
+                    env["OMP_NUM_THREADS"] = str(args.threads)
                 t0 = time.perf_counter()
-                done = subprocess.run(cmd, capture_output=True, text=True, check=False)
+                done = subprocess.run(cmd, capture_output=True, text=True, check=False, env=env)
                 wall = time.perf_counter() - t0
             status = "ok" if done.returncode == 0 else f"exit {done.returncode}: {done.stderr}"
             print(f"scripts/sample.py {kind} {steps} steps, fresh process: {wall:.2f} s ({status})")
