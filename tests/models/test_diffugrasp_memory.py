@@ -110,3 +110,29 @@ def test_shipped_checkpoint_loads_and_agrees(one_thread):
         scene, x, t = _inputs(model, 1, 8, seed=3)
         ref = den.forward_reference(x, t, den.memory_tokens(scene))
         torch.testing.assert_close(den(x, t, memory=den.memory(scene)), ref, rtol=1e-5, atol=1e-5)
+
+
+@pytest.mark.parametrize("kind", ["ddim", "dpmsolver++"])
+def test_sampling_trajectory_unchanged(stand_in_hand, make_small_config, one_thread, kind):
+    """A whole sampling run (2 scenes × 4 grasps, 10 steps): the shared memory gives the
+    trajectory of the repeated one."""
+    from s2hgrasp.diffusion.solvers import make_sampler
+
+    model = build_model(make_small_config(), hand=stand_in_hand).eval()
+    den = model.denoiser
+    with torch.no_grad():
+        scene, x, _ = _inputs(model, 2, 4, seed=4)
+        tokens, mem = den.memory_tokens(scene), den.memory(scene)
+        runs = []
+        for forward in (
+            lambda h, t: den(h, t, memory=mem),
+            lambda h, t: den.forward_reference(h, t, tokens),
+        ):
+            sampler = make_sampler(kind, model.schedule, clip_sample=1.5)
+            h = x.clone()
+            for step_t in sampler.set_timesteps(10).tolist():
+                t = torch.full((len(h),), step_t, dtype=torch.long)
+                h = sampler.step(forward(h, t), step_t, h).prev_sample
+            runs.append(h)
+    torch.testing.assert_close(runs[0], runs[1], rtol=1e-5, atol=1e-5)
+    assert runs[0].std(0).mean() > 1e-3  # the grasps differ from one another
