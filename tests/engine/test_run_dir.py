@@ -130,6 +130,8 @@ def _strip(records):
     return [{k: v for k, v in r.items() if k not in ("time_s", "samples_per_s")} for r in records]
 
 
+# The resumed epoch has no batch left, so its scheduler steps before any optimizer step.
+@pytest.mark.filterwarnings("ignore:Detected call of `lr_scheduler.step\\(\\)` before")
 def test_resume_after_a_kill_during_the_epoch_end_logs_each_line_once(
     tmp_path, tiny_train_set, tiny_val_set, monkeypatch
 ):
