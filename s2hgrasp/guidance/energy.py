@@ -15,7 +15,8 @@ Terms (each (B, K): B scenes, K hands per scene; camera-frame metres):
   and unlike |v − p| it does not over-count between sparse samples). Partial-cloud rule: a
   vertex farther than ``max_depth`` (default 3 cm) from every object point is never inside:
   the back of the object is unobserved (the completion covers it only roughly), and a vertex
-  there, seen "behind" the nearest observed point, is usually in free space.
+  there, seen "behind" the nearest observed point, is usually in free space. Optionally
+  (``object_surface(max_wall=...)``) thin walls read inside only between their two faces.
 - ``surface_pull``: the mean distance to the nearest object point of the contact vertices
   (palm and fingertip zones) that are within ``pull_radius`` of it (DexGraspAnything's
   contact term: draws nearly touching parts into contact, ignores the rest).
@@ -27,7 +28,13 @@ Terms (each (B, K): B scenes, K hands per scene; camera-frame metres):
   pairs already closer than that in the rest pose are never counted.
 
 Signed distance here is to a point sample, so its magnitude is accurate to about the sample
-spacing (a few mm for 2048 points on a hand-sized object).
+spacing (a few mm for 2048 points on a hand-sized object). Measured against procedural meshes
+(one view raycast from 0.48 m ∪ the unseen surface with 3 mm noise as a stand-in completion,
+2048 points, queries within about 1 cm of the surface): on convex objects (apple, box, bottle,
+banana) about 90 % of points more than 2 mm inside are read as inside (depth error about
+2–3 mm) and about 5 % of points more than 2 mm outside as inside; on thin-walled mugs, bowls
+and cups (3–5 mm walls, thinner than the sample spacing) about 40 % of outside points read as
+inside, so guidance there errs toward pushing hands off the object.
 """
 
 from __future__ import annotations
@@ -61,6 +68,7 @@ __all__ = [
     "table_energy",
     "joint_limit_energy",
     "self_penetration_energy",
+    "sheet_offsets",
     "grasp_energy",
     "pull_vertex_ids",
     "guidance_vertex_ids",
@@ -87,11 +95,15 @@ class ObjectSurface:
     normals: (B, M, 3) float, unit, pointing out of the object.
     grid: optional nearest-point lookup built on ``points`` (:func:`object_surface` builds
     one): queries cost O(candidates) instead of O(M); None searches all points.
+    sheet_offset: (B, M) float or None; nonzero at points of a thin wall: the signed offset
+    along the point's normal of the wall's other face (:func:`sheet_offsets`). There the
+    inside is the slab between the two faces, whatever the normal's sign.
     """
 
     points: Tensor
     normals: Tensor
     grid: PointGrid | None = None
+    sheet_offset: Tensor | None = None
 
     def __post_init__(self) -> None:
         if self.points.ndim != 3 or self.points.shape[-1] != 3:
@@ -240,6 +252,40 @@ def estimate_normals(
     return normals
 
 
+def sheet_offsets(
+    points: Tensor, normals: Tensor, *, k: int = 16, max_thickness: float = 0.01
+) -> Tensor:
+    """Thin walls: where a point's neighbourhood holds a second, parallel sheet.
+
+    points, normals: (B, M, 3). Among the k nearest neighbours of p (normal n), those off
+    p's tangent plane (|cos| ≥ 0.5 between p_j − p and n) with a parallel normal
+    (|n·n_j| > 0.5) lie on the other face of a wall; their mean offset (p_j − p)·n, when
+    shorter than ``max_thickness``, is returned (negative: the other face is behind p).
+    Returns (B, M) float, 0 where there is no such sheet.
+
+    Why: a wall thinner than about two sample spacings (mugs, bowls, cups: 3–5 mm) cannot be
+    oriented from points (the PCA mixes the faces), and a query beside it may be nearest to a
+    sample of the far face. Reading "inside" as "between the two faces" needs no sign.
+    It mistakes a narrow air gap between two parts (a handle and its body) for a wall.
+    """
+    _check_cloud("points", points)
+    M = points.shape[1]
+    k = max(3, min(k, M))
+    with torch.no_grad():
+        pts, nrm = points.detach(), normals.detach()
+        idx = knn_points(pts, pts, k).idx
+        rel = gather_points(pts, idx) - pts.unsqueeze(2)  # (B, M, k, 3)
+        along = (rel * nrm.unsqueeze(2)).sum(-1)  # (B, M, k)
+        dist = rel.norm(dim=-1).clamp_min(1e-12)
+        parallel = (gather_points(nrm, idx) * nrm.unsqueeze(2)).sum(-1).abs() > 0.5
+        other = (along.abs() >= 0.5 * dist) & parallel & (along.abs() < max_thickness)
+        count = other.sum(-1)
+        offset = (along * other).sum(-1) / count.clamp_min(1)
+        # Both sides crowded (a point between two sheets): no single wall, keep the normal rule.
+        one_side = ((along > 0) & other).sum(-1) * ((along < 0) & other).sum(-1) == 0
+        return torch.where((count > 0) & one_side, offset, torch.zeros_like(offset))
+
+
 def object_surface(
     points: Tensor,
     *,
@@ -250,6 +296,7 @@ def object_surface(
     grid_size: int = 32,
     observed: Tensor | None = None,
     viewpoint: Tensor | None = None,
+    max_wall: float | None = None,
 ) -> ObjectSurface:
     """The :class:`ObjectSurface` of object points.
 
@@ -261,6 +308,11 @@ def object_surface(
     saw (not completion points), and viewpoint: (B, 3) or (3,) the camera position (default
     the camera-frame origin): with them the observed normals face the camera, which orients
     concave visible parts right (see :func:`estimate_normals`). Give them when you can.
+    max_wall: metres or None (default): mark thin walls up to this thick
+    (:func:`sheet_offsets`) and read inside there as "between the faces". Off by default:
+    on procedural mugs, bowls and cups (3–5 mm walls, 2048 points) it cut the share of
+    outside points read as inside from about 40 % to about 20 %, but with a noisy
+    completion (σ = 3 mm) on convex objects it halved the share of inside points detected.
     grid_padding: metres; builds a ``grid_size``³ nearest-point lookup over the points'
     bounding box padded by this much (None: no lookup, every query searches all points).
     Queries within the padded box get their exact nearest point but for rare cases (see
@@ -291,7 +343,10 @@ def object_surface(
     if grid_padding is not None:
         grid = build_point_grid(points, padding=grid_padding, size=grid_size)
     normals = estimate_normals(points, k=k, observed=observed, viewpoint=viewpoint)
-    return ObjectSurface(points=points, normals=normals, grid=grid)
+    offset = None
+    if max_wall is not None:
+        offset = sheet_offsets(points, normals, k=k, max_thickness=max_wall)
+    return ObjectSurface(points=points, normals=normals, grid=grid, sheet_offset=offset)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -300,6 +355,7 @@ class _Nearest:
 
     offset: Tensor  # (B, Q, 3)
     normal: Tensor  # (B, Q, 3)
+    sheet: Tensor | None  # (B, Q) sheet offset of p (0: not a thin wall)
 
     @property
     def distance(self) -> Tensor:
@@ -310,6 +366,18 @@ class _Nearest:
     def height(self) -> Tensor:
         """(v − p)·n: signed point-to-plane distance, negative behind the surface."""
         return (self.offset * self.normal).sum(-1)
+
+    @property
+    def depth(self) -> Tensor:
+        """(B, Q) depth inside the object, 0 outside: −height behind an ordinary sample;
+        at a thin wall, the distance to the nearer face when between the two, else 0."""
+        h = self.height
+        depth = torch.relu(-h)
+        if self.sheet is None:
+            return depth
+        lo, hi = self.sheet.clamp(max=0.0), self.sheet.clamp(min=0.0)
+        slab = torch.relu(torch.minimum(h - lo, hi - h))
+        return torch.where(self.sheet != 0, slab, depth)
 
 
 def _nearest(query: Tensor, surface: ObjectSurface) -> _Nearest:
@@ -323,19 +391,23 @@ def _nearest(query: Tensor, surface: ObjectSurface) -> _Nearest:
         idx = knn_points(query, surface.points, 1).idx[..., 0]
     p = gather_points(surface.points, idx)
     n = gather_points(surface.normals, idx)
-    return _Nearest(offset=query - p.detach(), normal=n.detach())
+    sheet = None
+    if surface.sheet_offset is not None:
+        sheet = torch.gather(surface.sheet_offset.detach(), 1, idx)
+    return _Nearest(offset=query - p.detach(), normal=n.detach(), sheet=sheet)
 
 
 def signed_distance(query: Tensor, surface: ObjectSurface) -> Tensor:
     """Signed distance to the sampled surface.
 
     query: (B, Q, 3) float, metres. Returns (B, Q): distance to the nearest surface point,
-    negative inside, the sign from that point's normal ((q − p)·n < 0 means inside).
+    negative inside, the sign from that point's normal ((q − p)·n < 0 means inside; at a
+    thin wall of ``surface.sheet_offset``, between its two faces means inside).
     Differentiable in query.
     """
     _check_cloud("query", query)
     near = _nearest(query, surface)
-    sign = torch.where(near.height.detach() < 0, -1.0, 1.0).to(query.dtype)
+    sign = torch.where(near.depth.detach() > 0, -1.0, 1.0).to(query.dtype)
     return sign * near.distance
 
 
@@ -354,7 +426,7 @@ def _check_vertices(vertices: Tensor) -> tuple[int, int, int]:
 
 def _penetration(near: _Nearest, max_depth: float) -> Tensor:
     """(B, Q) depth of each query inside the object (0 outside), see the module docstring."""
-    depth = torch.relu(-near.height)
+    depth = near.depth
     valid = near.distance.detach() < max_depth
     return depth * valid
 

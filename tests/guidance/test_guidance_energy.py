@@ -19,6 +19,7 @@ from s2hgrasp.guidance import (
     penetration_energy,
     pull_vertex_ids,
     self_penetration_energy,
+    sheet_offsets,
     signed_distance,
     surface_pull_energy,
     table_energy,
@@ -362,3 +363,28 @@ def test_observed_points_face_the_camera_on_a_concave_bowl():
     q = torch.stack([centre + torch.tensor([0.0, 0.0, 0.03]), centre + torch.tensor([0, 0, 0.065])])
     sd = signed_distance(q[None], surf)[0]
     assert sd[0] > 0 and sd[1] < 0
+
+
+def test_thin_wall_reads_inside_only_between_its_faces():
+    # Two parallel sheets 4 mm apart (a wall thinner than the sampling can orient), both
+    # with normal +z as a PCA that mixes the faces may give.
+    g = torch.stack(
+        torch.meshgrid(
+            torch.linspace(-0.05, 0.05, 21), torch.linspace(-0.05, 0.05, 21), indexing="ij"
+        ),
+        -1,
+    ).reshape(-1, 2)
+    top = torch.cat([g, torch.zeros(len(g), 1)], -1)
+    bottom = torch.cat([g + 0.0025, torch.full((len(g), 1), -0.004)], -1)
+    pts = torch.cat([top, bottom])[None]
+    normals = torch.tensor([0.0, 0.0, 1.0]).expand_as(pts)
+    offsets = sheet_offsets(pts, normals, max_thickness=0.01)[0]
+    assert torch.allclose(offsets[: len(g)], torch.tensor(-0.004), atol=1e-4)
+    assert torch.allclose(offsets[len(g) :], torch.tensor(0.004), atol=1e-4)
+    plain = ObjectSurface(points=pts, normals=normals)
+    wall = ObjectSurface(points=pts, normals=normals, sheet_offset=offsets[None])
+    q = torch.tensor([[[0.001, 0.0, -0.0015], [0.0015, 0.001, -0.009]]])  # in the wall; below it
+    assert (signed_distance(q, wall)[0] < 0).tolist() == [True, False]
+    assert (signed_distance(q, plain)[0] < 0).tolist() == [True, True]
+    v = q[:, None]  # (1, 1, 2, 3)
+    assert penetration_energy(v, wall).item() == pytest.approx(0.0015, abs=1e-6)
