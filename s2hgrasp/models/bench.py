@@ -159,6 +159,7 @@ class BenchRow:
     seconds: float
     rate: float
     unit: str
+    cpu_seconds: float | None = None  # process CPU time of the best call (all threads)
 
 
 def _sync(device: torch.device) -> None:
@@ -179,6 +180,23 @@ def _time(fn: Callable[[], object], device: torch.device, repeats: int, warmup: 
         _sync(device)
         times.append(time.perf_counter() - t0)
     return min(times)
+
+
+def _time_with_cpu(
+    fn: Callable[[], object], device: torch.device, repeats: int
+) -> tuple[float, float]:
+    """Best wall seconds and best process CPU seconds of ``fn`` (see ``_time``). On a loaded
+    machine the CPU time of one thread estimates the wall time on an idle core."""
+    fn()
+    _sync(device)
+    walls, cpus = [], []
+    for _ in range(repeats):
+        t0, c0 = time.perf_counter(), time.process_time()
+        fn()
+        _sync(device)
+        walls.append(time.perf_counter() - t0)
+        cpus.append(time.process_time() - c0)
+    return min(walls), min(cpus)
 
 
 def _fwd_bwd(net: nn.Module, x: torch.Tensor) -> Callable[[], None]:
@@ -300,8 +318,8 @@ def sampling_rows(
             ("memory repeated per grasp (before)", lambda: den.forward_reference(x, t, tokens)),
         ]
         for what, fn in steps:
-            s = _time(fn, device, repeats)
-            rows.append(BenchRow(f"denoiser step, K={K}: {what}", dev, s, 1 / s, "steps/s"))
+            s, cpu = _time_with_cpu(fn, device, repeats)
+            rows.append(BenchRow(f"denoiser step, K={K}: {what}", dev, s, 1 / s, "steps/s", cpu))
 
         def run(kind: str, n: int) -> None:
             scene, _ = model.encode(points)
@@ -314,20 +332,28 @@ def sampling_rows(
                 h = sampler.step(den(h, tb, memory=mem), step_t, h).prev_sample
 
         for kind, n in solvers:
-            s = _time(lambda kind=kind, n=n: run(kind, n), device, repeats)
+            s, cpu = _time_with_cpu(lambda kind=kind, n=n: run(kind, n), device, repeats)
             rows.append(
                 BenchRow(
-                    f"sample {K} grasps of 1 scene, {kind} {n} steps", dev, s, K / s, "grasps/s"
+                    f"sample {K} grasps of 1 scene, {kind} {n} steps",
+                    dev,
+                    s,
+                    K / s,
+                    "grasps/s",
+                    cpu,
                 )
             )
     return rows
 
 
 def format_table(rows: list[BenchRow]) -> str:
-    """Plain-text table of the rows."""
+    """Plain-text table of the rows ("cpu s": process CPU time, where measured)."""
     w = max(len(r.name) for r in rows)
-    lines = [f"{'benchmark':<{w}}  {'device':<6}  {'s/call':>8}  {'rate':>8}  unit"]
+    lines = [f"{'benchmark':<{w}}  {'device':<6}  {'s/call':>8}  {'cpu s':>7}  {'rate':>8}  unit"]
     lines.append("-" * len(lines[0]) + "-" * 24)
     for r in rows:
-        lines.append(f"{r.name:<{w}}  {r.device:<6}  {r.seconds:>8.3f}  {r.rate:>8.2f}  {r.unit}")
+        cpu = f"{r.cpu_seconds:>7.3f}" if r.cpu_seconds is not None else " " * 7
+        lines.append(
+            f"{r.name:<{w}}  {r.device:<6}  {r.seconds:>8.3f}  {cpu}  {r.rate:>8.2f}  {r.unit}"
+        )
     return "\n".join(lines)
