@@ -241,3 +241,25 @@ def test_resume_check_fills_fields_added_since_the_checkpoint(tmp_path):
     cfg.model.hidden = 12
     with pytest.raises(ValueError, match=r"model\.hidden 16 != 12"):
         check_resumable(ckpt, path="old.pt", config=cfg)
+
+
+@pytest.mark.slow  # the holder process imports torch (seconds)
+def test_two_processes_one_run_directory(tmp_path):
+    """Another process holds the lock: refused, naming it; once it is killed (no release), the
+    stale lock is taken over."""
+    run = tmp_path / "x"
+    holder = subprocess.Popen(
+        [sys.executable, "-c",
+         "import sys, time; from s2hgrasp.engine.checkpoint import acquire_run_lock; "
+         "acquire_run_lock(sys.argv[1]); print('held', flush=True); time.sleep(60)", str(run)],
+        stdout=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        with pytest.raises(RunDirInUse, match=f"is in use by pid {holder.pid} "):
+            acquire_run_lock(run)
+    finally:
+        holder.kill()
+        holder.wait()
+    lock = acquire_run_lock(run)
+    assert lock.pid == os.getpid()
