@@ -12,10 +12,12 @@ from __future__ import annotations
 import argparse
 import sys
 import tempfile
+from pathlib import Path
 
-from s2hgrasp.data.bench import bench_loader, synthetic_dataset
+from s2hgrasp.cli import fail, main_wrapper
 
 
+@main_wrapper("bench_dataset.py")
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawTextHelpFormatter
@@ -33,31 +35,31 @@ def main(argv: list[str] | None = None) -> int:
         help="which grasp each sample carries (the paper's closest one, or a draw from all)",
     )
     args = parser.parse_args(argv)
+    if args.root is not None and not Path(args.root).is_dir():
+        fail(f"--root {args.root} is not a folder")
+    from s2hgrasp.data.bench import bench_loader, synthetic_dataset
+
     with tempfile.TemporaryDirectory() as tmp:
         root = args.root
-        try:
-            if root is None:
-                root = synthetic_dataset(root=tmp, n_samples=args.samples)
-            print(
-                f"{'grasps':>7} {'workers':>7} {'batch':>5} {'samples':>8} {'seconds':>8} "
-                f"{'samples/s':>10}"
-            )
-            for grasps in args.grasps:
-                for w in args.workers:
-                    r = bench_loader(
-                        root=root,
-                        batch_size=args.batch_size,
-                        workers=w,
-                        epochs=args.epochs,
-                        grasps=grasps,
-                    )
-                    print(
-                        f"{r.grasps:>7} {r.workers:>7} {r.batch_size:>5} {r.samples:>8} "
-                        f"{r.seconds:>8.2f} {r.samples_per_second:>10.0f}"
-                    )
-        except (ValueError, OSError) as exc:
-            print(f"error: {exc}", file=sys.stderr)
-            return 2
+        if root is None:
+            root = synthetic_dataset(root=tmp, n_samples=args.samples)
+        print(
+            f"{'grasps':>7} {'workers':>7} {'batch':>5} {'samples':>8} {'seconds':>8} "
+            f"{'samples/s':>10}"
+        )
+        for grasps in args.grasps:
+            for w in args.workers:
+                r = bench_loader(
+                    root=root,
+                    batch_size=args.batch_size,
+                    workers=w,
+                    epochs=args.epochs,
+                    grasps=grasps,
+                )
+                print(
+                    f"{r.grasps:>7} {r.workers:>7} {r.batch_size:>5} {r.samples:>8} "
+                    f"{r.seconds:>8.2f} {r.samples_per_second:>10.0f}"
+                )
     return 0
 
 

@@ -34,6 +34,6 @@ def test_script_fails_with_one_line_for_a_missing_model(tmp_path):
         text=True,
         check=False,
     )
-    assert proc.returncode == 1
+    assert proc.returncode == 2
     assert proc.stderr.strip().count("\n") == 0 and "MANO_RIGHT.pkl" in proc.stderr
     assert "Traceback" not in proc.stderr
