@@ -500,6 +500,7 @@ class _Skeleton:
     weights: Tensor  # (S, 21): point s = Σ_j weights[s, j] keypoint_j (two nonzeros a row)
     pair_i: Tensor  # (Q,) long
     pair_j: Tensor  # (Q,) long
+    pair_weights: Tensor  # (Q, 21): weights[pair_i] − weights[pair_j], the pair's offset map
 
 
 _CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
@@ -545,6 +546,7 @@ def _skeleton(hand, *, distance: float, device: torch.device, dtype: torch.dtype
         weights=w,
         pair_i=torch.zeros(0, dtype=torch.long, device=device),
         pair_j=torch.zeros(0, dtype=torch.long, device=device),
+        pair_weights=torch.zeros(0, 21, dtype=dtype, device=device),
     )
     with torch.no_grad():
         rest = hand.forward_vector(torch.zeros(1, HAND_DIM, device=hand.device, dtype=hand.dtype))
@@ -552,7 +554,8 @@ def _skeleton(hand, *, distance: float, device: torch.device, dtype: torch.dtype
     fid = torch.tensor(finger, device=device)
     i, j = torch.triu_indices(len(ts), len(ts), offset=1, device=device)
     keep = (fid[i] != fid[j]) & ((pts[i] - pts[j]).norm(dim=-1) >= distance)
-    sk = dataclasses.replace(sk, pair_i=i[keep], pair_j=j[keep])
+    i, j = i[keep], j[keep]
+    sk = dataclasses.replace(sk, pair_i=i, pair_j=j, pair_weights=w[i] - w[j])
     cache[key] = sk
     return sk
 
@@ -574,12 +577,12 @@ def self_penetration_energy(
         raise ValueError(f"joints must be (B, K, 21, 3), got {tuple(joints.shape)}")
     B, K = joints.shape[:2]
     sk = _skeleton(hand, distance=distance, device=joints.device, dtype=joints.dtype)
-    centres = _skeleton_points(joints.reshape(B * K, 21, 3), sk)  # (B·K, S, 3)
-    radii = torch.full((centres.shape[1],), distance / 2, dtype=joints.dtype, device=joints.device)
-    e = synth_energy.self_penetration_energy(
-        centres=centres, radii=radii, pair_i=sk.pair_i, pair_j=sk.pair_j
-    )
-    return e.view(B, K)
+    # The offset of every pair is linear in the keypoints: one matrix product (Q, 21) x (21, 3)
+    # per hand, whose backward is another, instead of gathering Q pairs of points (the same
+    # sum as grasps.energy.self_penetration_energy with spheres of radius distance / 2).
+    diff = torch.matmul(sk.pair_weights, joints.reshape(B * K, 21, 3))  # (B·K, Q, 3)
+    gap = (diff.square().sum(-1) + 1e-12).sqrt()
+    return torch.relu(distance - gap).square().sum(-1).view(B, K)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -637,12 +640,12 @@ def grasp_energy(
     pull_ids = pull_vertex_ids(hand).to(verts.device)
     if vertex_ids is not None:
         vertex_ids = vertex_ids.to(verts.device)
-        verts = verts[:, vertex_ids]
+        verts = verts.index_select(1, vertex_ids)  # backward: index_add, cheaper than index_put
         contact_pos = torch.nonzero(torch.isin(vertex_ids, pull_ids)).flatten()
     else:
         contact_pos = pull_ids
     V = verts.shape[1]
-    verts = verts.view(B, K, V, 3)
+    verts = verts.reshape(B, K, V, 3)
     joints = out.joints.view(B, K, 21, 3)
 
     # One nearest-point search serves penetration and pull.

@@ -388,3 +388,23 @@ def test_thin_wall_reads_inside_only_between_its_faces():
     assert (signed_distance(q, plain)[0] < 0).tolist() == [True, True]
     v = q[:, None]  # (1, 1, 2, 3)
     assert penetration_energy(v, wall).item() == pytest.approx(0.0015, abs=1e-6)
+
+
+def test_self_penetration_equals_the_synthesis_sphere_term(hand):
+    # The same sum written as gathered sphere pairs (grasps.energy), radius distance / 2.
+    from s2hgrasp.grasps.energy import self_penetration_energy as sphere_pairs
+    from s2hgrasp.guidance.energy import _skeleton, _skeleton_points
+
+    H = torch.zeros(3, 61)
+    H[:, 10:55] = 0.4 * torch.randn(3, 45, generator=torch.Generator().manual_seed(5))
+    joints = hand.forward_vector(H).joints
+    sk = _skeleton(hand, distance=0.02, device=joints.device, dtype=joints.dtype)
+    centres = _skeleton_points(joints, sk)
+    ref = sphere_pairs(
+        centres=centres,
+        radii=torch.full((centres.shape[1],), 0.01),
+        pair_i=sk.pair_i,
+        pair_j=sk.pair_j,
+    )
+    ours = self_penetration_energy(joints[None], None, hand, distance=0.02)[0]
+    assert ref.max() > 0 and torch.allclose(ours, ref, rtol=1e-4, atol=1e-9)
