@@ -424,10 +424,12 @@ def _check_vertices(vertices: Tensor) -> tuple[int, int, int]:
     return B, K, V
 
 
-def _penetration(near: _Nearest, max_depth: float) -> Tensor:
-    """(B, Q) depth of each query inside the object (0 outside), see the module docstring."""
+def _penetration(near: _Nearest, max_depth: float, distance: Tensor | None = None) -> Tensor:
+    """(B, Q) depth of each query inside the object (0 outside), see the module docstring.
+    distance: ``near.distance`` when the caller has it already."""
     depth = near.depth
-    valid = near.distance.detach() < max_depth
+    distance = near.distance if distance is None else distance
+    valid = distance.detach() < max_depth
     return depth * valid
 
 
@@ -635,12 +637,13 @@ def grasp_energy(
     B, K, _ = H.shape
     if surface.points.shape[0] != B:
         raise ValueError(f"H has {B} scenes, the surface {surface.points.shape[0]}")
-    out = hand.forward_vector(H.reshape(B * K, HAND_DIM))
-    verts = out.vertices
-    pull_ids = pull_vertex_ids(hand).to(verts.device)
+    pull_ids = pull_vertex_ids(hand).to(H.device)
     if vertex_ids is not None:
-        vertex_ids = vertex_ids.to(verts.device)
-        verts = verts.index_select(1, vertex_ids)  # backward: index_add, cheaper than index_put
+        vertex_ids = vertex_ids.to(H.device)
+    # Only the scored vertices are skinned.
+    out = hand.forward_vector(H.reshape(B * K, HAND_DIM), vertex_ids=vertex_ids)
+    verts = out.vertices
+    if vertex_ids is not None:
         contact_pos = torch.nonzero(torch.isin(vertex_ids, pull_ids)).flatten()
     else:
         contact_pos = pull_ids
@@ -650,8 +653,9 @@ def grasp_energy(
 
     # One nearest-point search serves penetration and pull.
     near = _nearest(verts.reshape(B, K * V, 3), surface)
-    penetration = _penetration(near, weights.max_depth).view(B, K, V).sum(-1)
-    surface_pull = _pull(near.distance.view(B, K, V)[:, :, contact_pos], weights.pull_radius)
+    dist = near.distance
+    penetration = _penetration(near, weights.max_depth, dist).view(B, K, V).sum(-1)
+    surface_pull = _pull(dist.view(B, K, V).index_select(2, contact_pos), weights.pull_radius)
     table = table_energy(verts, plane, margin=weights.table_margin)
     joint_limits = joint_limit_energy(H[..., HAND_POSE], hand.joint_limits)
     self_pen = self_penetration_energy(joints, verts, hand, distance=weights.self_distance)

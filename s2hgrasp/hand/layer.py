@@ -155,13 +155,22 @@ class HandLayer(nn.Module):
         return self.joint_template + (betas @ self.joint_shapedirs).view(-1, J, 3)
 
     def forward(
-        self, *, betas: Tensor, hand_pose: Tensor, global_orient: Tensor, transl: Tensor
+        self,
+        *,
+        betas: Tensor,
+        hand_pose: Tensor,
+        global_orient: Tensor,
+        transl: Tensor,
+        vertex_ids: Tensor | None = None,
     ) -> HandOutput:
         """Pose hands.
 
         betas: (B, 10) shape; hand_pose: (B, 45) axis-angle of the 15 finger joints (MANO
         order, θ = 0 flat hand); global_orient: (B, 3) axis-angle about the wrist joint;
         transl: (B, 3) metres, added to every output point. All in the layer's dtype/device.
+        vertex_ids: (V',) long or None; skin only these vertices (faster when a caller needs
+        a subset): ``vertices`` is then (B, V', 3), equal to ``vertices[:, vertex_ids]`` of
+        the full output; the joints are unchanged.
         """
         self._check_input("betas", betas, NUM_BETAS)
         self._check_input("hand_pose", hand_pose, 45)
@@ -176,32 +185,52 @@ class HandLayer(nn.Module):
             )
         B = betas.shape[0]
         pose = torch.cat((global_orient, hand_pose), dim=1).view(B, -1, 3)  # (B, 16, 3)
+        v_cm, shape_cm, w_t = self._v_template_cm, self._shapedirs_cm, self._weights_t
+        pose_cm = self._posedirs_cm if self.has_posedirs else None
+        tips = self.tip_vertex_ids
+        if vertex_ids is not None:
+            V = self.num_vertices
+            if not isinstance(vertex_ids, Tensor) or vertex_ids.ndim != 1:
+                raise ValueError("vertex_ids must be a 1-D tensor of vertex ids")
+            sel = torch.cat(
+                (vertex_ids.to(self.device, torch.long), tips)
+            )  # the tips give the keypoints
+            n = len(sel)
+            # Component-major layouts (index c V + v): pick the columns of each component.
+            v_cm = v_cm[:, sel]
+            shape_cm = shape_cm.view(-1, 3, V)[:, :, sel].reshape(-1, 3 * n)
+            if pose_cm is not None:
+                pose_cm = pose_cm.view(-1, 3, V)[:, :, sel].reshape(-1, 3 * n)
+            w_t = w_t[:, sel]
+            tips = torch.arange(len(vertex_ids), n, device=self.device)
         res = linear_blend_skinning(
             betas=betas,
             pose=pose,
             transl=transl,
-            v_template_cm=self._v_template_cm,
-            shapedirs_cm=self._shapedirs_cm,
-            posedirs_cm=self._posedirs_cm if self.has_posedirs else None,
+            v_template_cm=v_cm,
+            shapedirs_cm=shape_cm,
+            posedirs_cm=pose_cm,
             joint_template=self.joint_template,
             joint_shapedirs=self.joint_shapedirs,
-            weights_t=self._weights_t,
+            weights_t=w_t,
             levels=self._levels_on_device(),
         )
-        joints = torch.cat((res.joints, res.vertices[:, self.tip_vertex_ids]), dim=1)
+        joints = torch.cat((res.joints, res.vertices[:, tips]), dim=1)
+        vertices = res.vertices if vertex_ids is None else res.vertices[:, : len(vertex_ids)]
         return HandOutput(
-            vertices=res.vertices,
+            vertices=vertices,
             joints=joints,
             rest_joints=res.rest_joints,
             joint_rotations=res.rotations,
         )
 
-    def forward_vector(self, H: Tensor) -> HandOutput:
-        """H: (B, 61) = [betas | hand_pose | global_orient | transl]."""
+    def forward_vector(self, H: Tensor, *, vertex_ids: Tensor | None = None) -> HandOutput:
+        """H: (B, 61) = [betas | hand_pose | global_orient | transl]; vertex_ids as in
+        :meth:`forward`."""
         if not isinstance(H, Tensor) or H.ndim != 2 or H.shape[1] != HAND_DIM:
             shape = tuple(H.shape) if isinstance(H, Tensor) else type(H).__name__
             raise ValueError(f"hand parameters must have shape (B, {HAND_DIM}), got {shape}")
-        return self(**split_hand_params(H))
+        return self(**split_hand_params(H), vertex_ids=vertex_ids)
 
     def extra_repr(self) -> str:
         return (
