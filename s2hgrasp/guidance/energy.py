@@ -641,7 +641,11 @@ def grasp_energy(
     if vertex_ids is not None:
         vertex_ids = vertex_ids.to(H.device)
     # Only the scored vertices are skinned.
-    out = hand.forward_vector(H.reshape(B * K, HAND_DIM), vertex_ids=vertex_ids)
+    flat = H.reshape(B * K, HAND_DIM)
+    if vertex_ids is None:
+        out = hand.forward_vector(flat)
+    else:
+        out = hand.forward_vector(flat, vertex_ids=vertex_ids)
     verts = out.vertices
     if vertex_ids is not None:
         contact_pos = torch.nonzero(torch.isin(vertex_ids, pull_ids)).flatten()
