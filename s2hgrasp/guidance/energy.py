@@ -118,6 +118,12 @@ class ObjectSurface:
 class EnergyWeights:
     """Weights and thresholds of :func:`grasp_energy` (plain floats, YAML-configurable).
 
+    Term units: penetration and table are sums of depths over the scored vertices (m; a
+    vertex subset scales them by about its share of the hand), surface_pull a mean distance
+    (m), joint_limits rad², self_penetration m². The default weights only make each term's
+    gradient per offending vertex or pair of order one (e.g. 100 · 2 · 5 mm for two fingers
+    1 cm apart); they were not tuned against grasp metrics here.
+
     pull_radius: metres; contact vertices within it of the object are pulled onto it.
     table_margin: metres; vertices closer than this to the table (or below it) are penalised.
     self_distance: metres; skeleton points of different fingers closer than this collide.
