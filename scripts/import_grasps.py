@@ -1,4 +1,4 @@
-"""Import OakInk-style MANO annotations through the grasp filter into grasp files (issue 4.4).
+"""Import OakInk-style MANO annotations through the grasp filter into grasp files.
 
     python scripts/import_grasps.py --annotations grasps.json --objects path/to/meshes \
         --out data/grasps_imported [--units mm] [--frame mesh_file] [--mano-mean]

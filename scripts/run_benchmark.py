@@ -1,4 +1,4 @@
-"""Train and evaluate every column of a small-CPU-benchmark table (issue 7), one command per split.
+"""Train and evaluate every column of a small-CPU-benchmark table, one command per split.
 
     python scripts/run_benchmark.py --split view                # train what is missing, then eval
     python scripts/run_benchmark.py --split object --lanes 2    # two trainings at once, 1 core each

@@ -1,6 +1,6 @@
 """From a raw single-view capture to the model's input cloud (S2HGrasp's scene convention).
 
-The model was trained on S2HGD-style views (DESIGN.md "A dataset sample"): a camera-frame cloud
+The model was trained on S2HGD-style views (docs/design.md, "A dataset sample"): a camera-frame cloud
 (OpenCV axes, metres) of ``object_points`` points on the object plus ``table_points`` points on
 the table, each set drawn from the view's pixels of that label. A real capture has no labels
 and carries what the renderer never produced (missing pixels, far background, other things on
@@ -31,7 +31,7 @@ the table), so it goes through these steps, each with its own clear failure:
    replacement when a set has enough points, else all of them plus repeats drawn with
    replacement; shuffle, so order reveals no label.
 
-The cloud stays in the camera frame: the model re-centres internally (DESIGN.md), so no
+The cloud stays in the camera frame: the model re-centres internally (docs/design.md), so no
 transform is applied here. Everything random is seeded by ``seed``.
 """
 
@@ -61,7 +61,7 @@ LABEL_OBJECT = 1
 class PreprocessConfig:
     """Every threshold of the capture clean-up (metres unless named otherwise).
 
-    object_points / table_points: the model's cloud sizes (DESIGN.md: 1000 + 1000).
+    object_points / table_points: the model's cloud sizes (1000 + 1000 by default).
     """
 
     object_points: int = 1000

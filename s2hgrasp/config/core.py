@@ -1,6 +1,6 @@
 """Strict dataclass configs loaded from YAML with ``key=value`` overrides.
 
-The dataclass is the one source of truth for every option and its default (STYLE.md, item 3).
+The dataclass is the one source of truth for every option and its default.
 A YAML file holds only what differs from the defaults; command-line overrides use dotted keys
 (``model.depth=4``) with YAML-typed values. Unknown keys and values of the wrong type raise
 ``ConfigError`` naming the key, never pass silently.

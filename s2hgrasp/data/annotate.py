@@ -8,7 +8,7 @@ to the object". Our definitions:
   of the hand, so the hand's object-frame vertices move rigidly with it).
 - It *touches the table* when any hand vertex lies less than ``table_clearance`` above the
   table plane z = 0 (or below it). The default 5 mm equals the metric protocol's contact
-  distance (DESIGN.md, contact ratio), so "touching" means the same thing everywhere.
+  distance (docs/design.md, contact ratio), so "touching" means the same thing everywhere.
 - *Closeness* is the mean unsigned distance from the hand's contact vertices (the palmar sides
   of the phalanges and the palm, ``hand.contact_vertex_ids``) to the object surface. Gaps and
   penetrations both count as distance, so the grasp whose gripping surface hugs the object best

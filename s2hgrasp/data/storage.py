@@ -5,7 +5,7 @@ While building, each scene (one object in one resting pose, all its camera views
 that exists is complete, which is what makes builds resumable and shardable.
 
 The merge step concatenates units in their fixed order (object index, pose, view) into one
-``.npy`` file per sample field under ``samples/`` (DESIGN.md, "A dataset sample"):
+``.npy`` file per sample field under ``samples/`` (docs/design.md, "A dataset sample"):
 
 | file | shape | dtype |
 |---|---|---|

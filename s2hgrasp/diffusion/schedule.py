@@ -6,7 +6,7 @@
 - "linear" (Ho et al. 2020): β from 1e-4 to 0.02 over T steps.
 Both reach noise at the last step (ᾱ_{T−1} < 1e-2 for T = 1000), so sampling may start from
 N(0, I): a schedule whose last ᾱ is far from 0 while sampling starts from pure noise is a known
-bug (DESIGN.md). Timesteps are 0-based: t ∈ {0, …, T−1}, as in diffusers.
+bug (docs/design.md, "Diffusion"). Timesteps are 0-based: t ∈ {0, …, T−1}, as in diffusers.
 
 The forward process (``NoiseSchedule.add_noise``) is the standard
 ``H_t = sqrt(ᾱ_t) H_0 + sqrt(1 − ᾱ_t) ε``. The S2HGrasp paper's equation for H_t swaps ᾱ_t and

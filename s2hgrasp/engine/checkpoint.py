@@ -1,7 +1,7 @@
 """The one checkpoint format: save, read, and rebuild the model from a checkpoint alone.
 
 A checkpoint holds everything needed to continue a run exactly or to use its model without the
-YAML it came from (the nanoGPT habit, STYLE.md): the resolved config as a plain dict, the model
+YAML it came from (the nanoGPT habit): the resolved config as a plain dict, the model
 weights, the optimizer and LR-scheduler states, the epoch / step / position inside the epoch,
 the random-number states of every process (python, numpy, torch CPU, torch CUDA) and the last
 validation metrics. Files are written atomically (temporary name, then rename), so a job killed

@@ -3,7 +3,7 @@
 Defaults are the paper's implementation details (S2HGrasp, CVPR 2024, Sec. 5 "Implementation
 Details"): Adam, learning rate 1e-4 halved after epochs 100, 160 and 180, 200 epochs, batch 60,
 and a GSP pre-training stage of 200 epochs before the whole model is trained. YAML files in
-``configs/`` hold only what differs (STYLE.md, item 3).
+``configs/`` hold only what differs.
 
 The training loop itself (``s2hgrasp.engine.train.fit``) needs only the sections ``data``,
 ``optim``, ``schedule`` and ``run``; it is typed against :class:`EngineSections` so that a test

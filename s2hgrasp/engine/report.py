@@ -1,7 +1,7 @@
 """Evaluation outputs: per-grasp CSV, summary JSON, the paper's Table 1 in Markdown, the
 per-category breakdown, shard merging, and renders of the best and worst cases.
 
-Numbers follow DESIGN.md "Metrics": penetration depth (cm) and GraspTTA voxel penetration
+Numbers follow the metric protocol of docs/design.md: penetration depth (cm) and GraspTTA voxel penetration
 volume (cm³), simulation displacement mean and standard deviation (cm; the paper's
 "Variance" row prints the standard deviation with a ±), contact ratio (%), and diversity
 σ²_axis, σ²_angle printed ×10⁻² as in the paper; extras below the paper's rows: the exact
@@ -474,7 +474,7 @@ def merge_shards(out_dir: str | Path) -> tuple[list[GraspRecord], dict[str, Any]
 
 @dataclasses.dataclass
 class TargetCheck:
-    """One of issue 7's targets: the claim, the two numbers compared, and whether it holds."""
+    """One benchmark target: the claim, the two numbers compared, and whether it holds."""
 
     claim: str
     value: float
@@ -486,7 +486,7 @@ ROLES = ("ours", "gc", "no_gp", "pcn_gc", "pcn_dg")
 
 
 def check_targets(summaries: dict[str, MethodSummary], roles: dict[str, str]) -> list[TargetCheck]:
-    """The targets of issue 7 for the methods that are present.
+    """The small benchmark's targets for the methods that are present.
 
     roles: role -> column name, roles from ``ROLES`` ("ours" is required): ours = S2HGrasp,
     gc = GraspCVAE, no_gp = DiffuGrasp without Global Perception, pcn_gc / pcn_dg = the

@@ -1,7 +1,7 @@
 """Nearest neighbours on point clouds: kNN, ball query, farthest point sampling, Chamfer distance,
 and a candidate grid for many repeated nearest-point queries against one fixed cloud.
 
-The one place in the project for these ops (STYLE.md, item 7). Pure PyTorch, batched, CPU and
+The one place in the project for these ops. Pure PyTorch, batched, CPU and
 CUDA from the same code. Neighbour *indices* are computed without autograd (they are piecewise
 constant); distances returned by ``knn_points`` and ``chamfer_distance`` are recomputed from the
 gathered points, so their gradients with respect to both point sets are exact.

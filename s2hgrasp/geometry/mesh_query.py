@@ -1,7 +1,7 @@
 """Point-to-mesh queries: signed distance, inside tests and closest surface points.
 
-This is the one place in s2hgrasp for point-in-mesh and point-to-surface questions (STYLE.md,
-item 7). It wraps open3d's ``o3d.t.geometry.RaycastingScene`` (Embree BVH):
+This is the one place in s2hgrasp for point-in-mesh and point-to-surface questions.
+It wraps open3d's ``o3d.t.geometry.RaycastingScene`` (Embree BVH):
 
 - unsigned distance and closest points are exact (BVH nearest-triangle search);
 - inside/outside is decided by ray parity, as trimesh's ``contains`` does, but by a majority

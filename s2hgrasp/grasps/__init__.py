@@ -1,4 +1,4 @@
-"""Ground-truth grasp synthesis by optimization, filtering and annotation import (issue 4).
+"""Ground-truth grasp synthesis by optimization, filtering and annotation import.
 
 ``GraspSynthesizer`` optimizes batches of hands on an object (``synthesize.py``, energy terms
 in ``energy.py``, starts in ``init.py``); every candidate is scored with ``s2hgrasp.metrics``

@@ -1,6 +1,6 @@
 """Import of real grasp annotations given as MANO parameters per object (OakInk-style).
 
-Accepted layout (issue 4, item 4). A source is one of
+Accepted layout. A source is one of
 
 - a JSON file ``{object_id: [grasp, ...], ...}``;
 - a pickle file with the same dict (read with a restricted unpickler: only builtin
@@ -16,7 +16,7 @@ One grasp is a mapping with (aliases in brackets)
 - ``trans`` [``transl``] (3,): smplx translation, in the file's units.
 
 Units: ``units`` is "m" (default) or "mm", per file or per call; only the translation is
-scaled. Pose convention: flat-hand mean (θ = 0 is the flat hand, as DESIGN.md). Files made with
+scaled. Pose convention: flat-hand mean (θ = 0 is the flat hand, as docs/design.md). Files made with
 ``flat_hand_mean=False`` (the MANO default: θ relative to the mean pose) need
 ``flat_hand_mean=False`` here; the hand model's ``hands_mean`` is then added.
 Frame: the grasps must be in the frame of our object (docs/interfaces.md: bounding-box

@@ -1,6 +1,6 @@
 """Grasp files: one ``.npz`` per object holding its grasps in the object frame.
 
-Layout (docs/interfaces.md, "Grasp files"): ``hand`` (K, 61) float32 in the DESIGN.md order
+Layout (docs/interfaces.md, "Grasp files"): ``hand`` (K, 61) float32 in the order of docs/design.md
 [β | θ | R | T], object frame, metres / radians; ``hand_model`` (str), ``object_id``,
 ``category``, ``seed`` and, per grasp, the metric values it was kept with:
 ``penetration_depth_cm, penetration_volume_cm3, displacement_cm`` (K,) float32,

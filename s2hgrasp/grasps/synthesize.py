@@ -1,4 +1,4 @@
-"""Batched grasp synthesis by gradient descent on a DexGraspNet-style energy (issue 4, item 1).
+"""Batched grasp synthesis by gradient descent on a DexGraspNet-style energy.
 
 For one object, B candidates start from :func:`s2hgrasp.grasps.init.initial_grasps` (approach
 directions around the object, palm toward the surface, power or precision pose) and Adam

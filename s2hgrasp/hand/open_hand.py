@@ -2,7 +2,7 @@
 
 This module builds the asset ``s2hgrasp/hand/assets/open_hand_right.npz`` (via
 ``scripts/build_open_hand.py``) in the MANO file layout, so that one loader and one skinning
-path serve both the official MANO model and this hand (DESIGN.md, "Hand parameters").
+path serve both the official MANO model and this hand (docs/design.md, "The 61-vector of a grasp").
 
 Rest frame (β = 0, θ = 0): metres; the wrist joint J0 at the origin; fingers along +x; the
 palm normal (out of the palm) is −y; the thumb lies on the −z side (a right hand). θ = 0 is the
