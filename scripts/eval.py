@@ -6,6 +6,12 @@
     python scripts/eval.py --checkpoint OURS.pt --objects data/meshes/ho3d --poses 2 --views 3
     python scripts/eval.py ... --shard 0/4       # one of 4 shards; the last to finish merges
     python scripts/eval.py --merge --out DIR      # merge finished shards by hand
+    python scripts/eval.py --checkpoint OURS.pt --checkpoint OURS.pt@refined --split view
+
+--guidance none|guided|refined sets the physics guidance of every method (default none: the
+generators as trained); CKPT@MODE sets one method's, so one checkpoint can be scored as "Ours"
+and "Ours + guidance + refinement". --sampler ddim|dpmsolver++ and --steps N choose the solver
+(--ddim-steps is the old name of --steps). The guidance settings go into summary.json.
 
 Writes into --out: grasps.csv (one row per grasp, GT included), summary.json, table.md (the
 paper's Table 1 layout), per_category.md, tradeoff.png (Fig. 4) and renders/ (best and worst
@@ -44,7 +50,16 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--views", type=int, default=3, help="camera views per pose (--objects)")
     p.add_argument("--data-config", help="BuildConfig YAML for --objects scenes (cameras, cloud)")
     p.add_argument("--samples", type=int, default=1, help="grasps per scene (K)")
-    p.add_argument("--ddim-steps", type=int, help="DDIM steps (default: the model's)")
+    p.add_argument(
+        "--guidance",
+        choices=("none", "guided", "refined"),
+        default="none",
+        help="physics guidance of every method (default none; a --checkpoint CKPT@MODE "
+        "sets one method's)",
+    )
+    p.add_argument("--sampler", choices=("ddim", "dpmsolver++"), default="ddim")
+    p.add_argument("--steps", type=int, help="solver steps (default: the model's)")
+    p.add_argument("--ddim-steps", dest="steps", type=int, help=argparse.SUPPRESS)  # old name
     p.add_argument("--eta", type=float, help="DDIM eta (default: the model's)")
     p.add_argument("--batch-size", type=int, default=16, help="scenes per sampling batch")
     p.add_argument("--seed", type=int, default=0)
@@ -75,10 +90,20 @@ def _roles(text: str | None) -> dict[str, str] | None:
     return {k.strip(): v.strip() for k, v in pairs}
 
 
+def _checkpoint_path(spec: str) -> Path:
+    """CKPT of ``CKPT`` or ``CKPT@MODE`` (``s2hgrasp.engine.evaluate.split_method_spec``)."""
+    head, sep, tail = spec.rpartition("@")
+    return Path(head) if sep and tail in ("none", "guided", "refined") else Path(spec)
+
+
 def _default_out(args: argparse.Namespace) -> Path:
     """outputs/eval/<names or run folders>_<test set> (the same rule as run_evaluation_cli)."""
     names = args.name
-    stems = "-".join(names) if names else "-".join(Path(c).parent.name for c in args.checkpoint)
+    stems = (
+        "-".join(names)
+        if names
+        else "-".join(_checkpoint_path(c).parent.name for c in args.checkpoint)
+    )
     test = f"objects-{Path(args.objects).name}" if args.objects else str(args.split)
     return Path("outputs") / "eval" / f"{stems}_{test}"
 
@@ -98,8 +123,10 @@ def _check_args(args: argparse.Namespace) -> Path:
         fail("give at least one --checkpoint")
     if (args.split is None) == (args.objects is None):
         fail("give exactly one of --split view|object and --objects FOLDER")
-    for path in args.checkpoint:
-        check_input_file(path, what="checkpoint")
+    for spec in args.checkpoint:
+        check_input_file(_checkpoint_path(spec), what="checkpoint")
+    if args.steps is not None and args.steps < 1:
+        fail(f"--steps must be at least 1, got {args.steps}")
     for flag, folder in (("--objects", args.objects), ("--data", args.data)):
         if folder is not None and not Path(folder).is_dir():
             fail(f"{flag} {folder} is not a folder")
@@ -150,11 +177,18 @@ def main(argv: list[str] | None = None) -> int:
             print(f"removed {len(removed)} outputs of a previous evaluation from {out}")
     from s2hgrasp.data.builder import parse_shard
     from s2hgrasp.engine.evaluate import EvalOptions, run_evaluation_cli
+    from s2hgrasp.guidance.config import GuidanceConfig
+    from s2hgrasp.sampling import SamplingConfig
 
+    sampling = SamplingConfig(
+        sampler=args.sampler,
+        steps=args.steps,
+        eta=args.eta,
+        guidance=GuidanceConfig(mode=args.guidance),
+    )
     options = EvalOptions(
         samples=args.samples,
-        ddim_steps=args.ddim_steps,
-        eta=args.eta,
+        sampling=sampling,
         batch_size=args.batch_size,
         seed=args.seed,
         metrics=tuple(m.strip() for m in args.metrics.split(",") if m.strip()),
@@ -163,7 +197,7 @@ def main(argv: list[str] | None = None) -> int:
         device=args.device,
     )
     run = run_evaluation_cli(
-        checkpoints=[Path(c) for c in args.checkpoint],
+        checkpoints=list(args.checkpoint),
         names=args.name,
         split=args.split,
         data=args.data,

@@ -36,6 +36,18 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--max-scenes", type=int, help="evaluate on an evenly spaced subset")
     p.add_argument("--workers", type=int, default=2, help="scoring processes of the evaluation")
     p.add_argument("--out", help="evaluation folder (default outputs/eval/small_<split>_benchmark)")
+    p.add_argument(
+        "--guidance-columns",
+        action="store_true",
+        help='add "Ours + guidance", "Ours + guidance + refinement" and "GC + refinement"',
+    )
+    p.add_argument(
+        "--guidance",
+        choices=("none", "guided", "refined"),
+        help="guidance of every column of the eval step (default: eval.py's, none)",
+    )
+    p.add_argument("--sampler", choices=("ddim", "dpmsolver++"), help="solver of the eval step")
+    p.add_argument("--steps", type=int, help="solver steps of the eval step")
     p.add_argument("--log-dir", default="logs", help="one training log per run")
     p.add_argument("--train-only", action="store_true")
     p.add_argument("--eval-only", action="store_true")
@@ -51,7 +63,16 @@ def main(argv: list[str] | None = None) -> int:
 
     trainings = plan(args.split)
     threads = args.threads or max(1, (os.cpu_count() or 1) // max(1, args.lanes))
-    command = eval_command(args.split, out=out, max_scenes=args.max_scenes, workers=args.workers)
+    command = eval_command(
+        args.split,
+        out=out,
+        max_scenes=args.max_scenes,
+        workers=args.workers,
+        guidance_columns=args.guidance_columns,
+    )
+    for flag in ("guidance", "sampler", "steps"):
+        if getattr(args, flag) is not None:
+            command += [f"--{flag}", str(getattr(args, flag))]
     if args.dry_run:
         for t in trainings:
             state = "done" if training_done(t) else "to train"

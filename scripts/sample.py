@@ -2,7 +2,13 @@
 
     python scripts/sample.py --input FILE [--checkpoint CKPT] [--num K] --out DIR
         [--intrinsics fx,fy,cx,cy | --intrinsics camera.json] [--units mm]
-        [--steps S] [--eta E] [--seed N] [--config sample.yaml] [--overwrite] [key=value ...]
+        [--guidance none|guided|refined] [--sampler ddim|dpmsolver++] [--steps S] [--eta E]
+        [--seed N] [--config sample.yaml] [--overwrite] [key=value ...]
+
+Every checkpoint that generates grasps works (S2HGrasp, GraspCVAE, PCN + GC, PCN + DG); a PCN
+or a GSP pre-training checkpoint is refused. Guidance (default "refined": energy-guided
+denoising, then test-time refinement; ``sampling.guidance.*`` overrides its settings) sees
+only the capture: its object points and its RANSAC table plane.
 
 FILE: a cloud (.ply, .pcd, .xyz, .npy, .npz) in camera-frame metres (OpenCV axes), or a depth
 image (16-bit .png in mm, .npy in m) with --intrinsics. ``key=value`` overrides reach every
@@ -37,7 +43,16 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--num", type=int, help="grasps to sample (default 8)")
     parser.add_argument("--intrinsics", help="fx,fy,cx,cy in pixels, or a JSON file")
     parser.add_argument("--units", choices=("m", "mm"), help="unit of the input (default m)")
-    parser.add_argument("--steps", type=int, help="DDIM steps (default: the checkpoint's)")
+    parser.add_argument(
+        "--guidance",
+        choices=("none", "guided", "refined"),
+        help="physics guidance: none, guided (energy-guided denoising) or refined (guided, "
+        "then test-time refinement; the default)",
+    )
+    parser.add_argument(
+        "--sampler", choices=("ddim", "dpmsolver++"), help="diffusion solver (default ddim)"
+    )
+    parser.add_argument("--steps", type=int, help="solver steps (default: the checkpoint's)")
     parser.add_argument("--eta", type=float, help="DDIM eta (default: the checkpoint's)")
     parser.add_argument("--seed", type=int, help="sampling seed (default 0)")
     parser.add_argument("--config", help="YAML file of SampleConfig fields")
@@ -73,9 +88,14 @@ def main(argv: list[str] | None = None) -> int:
     from s2hgrasp.config import load_config
 
     cfg = load_config(SampleConfig, args.config, args.overrides)
-    for name in ("num", "steps", "eta", "seed"):
+    for name in ("num", "seed"):
         if getattr(args, name) is not None:
             setattr(cfg, name, getattr(args, name))
+    for name in ("sampler", "steps", "eta"):
+        if getattr(args, name) is not None:
+            setattr(cfg.sampling, name, getattr(args, name))
+    if args.guidance is not None:
+        cfg.sampling.guidance.mode = args.guidance
     done = sample_capture(
         input_path=args.input,
         out_dir=args.out,
@@ -90,6 +110,14 @@ def main(argv: list[str] | None = None) -> int:
         f"object {s.object_points} points, table {s.table_points_near_object} points "
         f"-> {len(done.scene.points)}; {len(done.grasps.hand)} grasps in {done.out_dir}"
     )
+    g = done.grasps
+    if g.guidance_mode != "none" and g.energy_after is not None:
+        flagged = int(g.nonfinite.sum()) if g.nonfinite is not None else 0
+        print(
+            f"guidance {g.guidance_mode}: mean energy {float(g.energy_before.mean()):.4f} -> "
+            f"{float(g.energy_after.mean()):.4f}"
+            + (f"; {flagged} grasp(s) stopped at a non-finite energy" if flagged else "")
+        )
     if done.png is not None:
         print(f"picture: {done.png}")
     print(f"viewer:  {done.html}")

@@ -24,6 +24,7 @@ from s2hgrasp.engine.config import TrainConfig
 from s2hgrasp.models.s2hgrasp_net import S2HGraspConfig, build_model
 from s2hgrasp.models.synthetic import tiny_model_config
 from s2hgrasp.pretrained import SHIPPED_CHECKPOINT
+from s2hgrasp.sampling import SamplingConfig
 
 REPO = Path(__file__).parents[1]
 EXAMPLE = REPO / "data" / "examples" / "duck_on_table.ply"
@@ -105,7 +106,7 @@ def test_full_run_on_the_example_cloud_writes_every_output(tmp_path, checkpoint)
 
 
 def test_depth_image_gives_the_same_cloud_and_grasps(tmp_path, model):
-    cfg = SampleConfig(num=2, steps=4, seed=7, render_png=False)
+    cfg = SampleConfig(num=2, sampling=SamplingConfig(steps=4), seed=7, render_png=False)
     a = sample_capture(input_path=EXAMPLE, out_dir=tmp_path / "a", model=model, config=cfg)
     b = sample_capture(
         input_path=DEPTH, intrinsics=INTRINSICS, out_dir=tmp_path / "b", model=model, config=cfg
@@ -113,7 +114,7 @@ def test_depth_image_gives_the_same_cloud_and_grasps(tmp_path, model):
     np.testing.assert_array_equal(a.scene.points, b.scene.points)
     np.testing.assert_array_equal(a.scene.table_plane, b.scene.table_plane)
     np.testing.assert_array_equal(a.grasps.hand, b.grasps.hand)
-    other = SampleConfig(num=2, steps=4, seed=8, render_png=False)
+    other = SampleConfig(num=2, sampling=SamplingConfig(steps=4), seed=8, render_png=False)
     c = sample_capture(input_path=EXAMPLE, out_dir=tmp_path / "c", model=model, config=other)
     assert not np.allclose(a.grasps.hand, c.grasps.hand)  # the seed is what fixed them
 
@@ -186,7 +187,7 @@ def test_bad_input_one_line_nonzero_and_nothing_written(tmp_path, checkpoint, sc
 def test_mm_cloud_with_units_mm_runs_like_the_metres_cloud(tmp_path, model):
     cloud = read_example()
     np.save(tmp_path / "mm.npy", (cloud * 1000.0).astype(np.float32))
-    cfg = SampleConfig(num=1, steps=2, render_png=False)
+    cfg = SampleConfig(num=1, sampling=SamplingConfig(steps=2), render_png=False)
     mm = sample_capture(
         input_path=tmp_path / "mm.npy", units="mm", out_dir=tmp_path / "a", model=model, config=cfg
     )
@@ -202,7 +203,7 @@ def test_failure_while_writing_leaves_nothing(tmp_path, model, monkeypatch):
 
     monkeypatch.setattr("s2hgrasp.viz.html_viewer.write_viewer", broken_viewer)
     out = tmp_path / "run"
-    cfg = SampleConfig(num=1, steps=2, render_png=False)
+    cfg = SampleConfig(num=1, sampling=SamplingConfig(steps=2), render_png=False)
     with pytest.raises(OSError, match="disk full"):
         pipeline.sample_capture(input_path=EXAMPLE, out_dir=out, model=model, config=cfg)
     assert list(tmp_path.iterdir()) == []

@@ -39,6 +39,7 @@ from s2hgrasp.capture.preprocess import PreparedScene, PreprocessConfig, prepare
 from s2hgrasp.config import config_to_dict
 from s2hgrasp.hand.params import BETAS, GLOBAL_ORIENT, HAND_POSE, TRANSL
 from s2hgrasp.inference import GraspResult, generate_grasps
+from s2hgrasp.sampling import SamplingConfig, generator_refusal
 
 __all__ = [
     "OBJECT_RGB",
@@ -59,13 +60,14 @@ HAND_RGB = (0.93, 0.75, 0.62)
 class SampleConfig:
     """What ``scripts/sample.py`` can set (``key=value`` overrides reach every field).
 
-    num: grasps K; steps / eta: DDIM settings (None: the checkpoint's defaults); seed: the
-    sampling seed (the preprocessing has its own, ``preprocess.seed``).
+    num: grasps K; sampling: the solver, its steps / η (None: the checkpoint's defaults) and the
+    physics guidance (``sampling.guidance.mode``: "refined" by default, the best of the modes
+    on the shipped example); seed: the sampling seed (the preprocessing has its own,
+    ``preprocess.seed``).
     """
 
     num: int = 8
-    steps: int | None = None
-    eta: float | None = None
+    sampling: SamplingConfig = dataclasses.field(default_factory=SamplingConfig)
     seed: int = 0
     device: str = "auto"  # "auto": CUDA when available, else the CPU
     render_png: bool = True
@@ -98,7 +100,11 @@ def load_sampling_model(checkpoint: str | Path, *, device: str = "auto") -> nn.M
     path = Path(checkpoint)
     if not path.is_file():
         raise InputError(f"checkpoint {path} does not exist")
-    return load_checkpoint(path, device=device).model
+    loaded = load_checkpoint(path, device=device)
+    refusal = generator_refusal(loaded.model, loaded.cfg)
+    if refusal is not None:
+        raise InputError(f"checkpoint {path} is {refusal}")
+    return loaded.model
 
 
 def _check_out_dir(out_dir: Path, *, overwrite: bool) -> None:
@@ -136,9 +142,27 @@ def describe_grasps(*, grasps: GraspResult, scene: PreparedScene) -> list[dict[s
                 "fingertips": grasps.joints[k, 16:21].tolist(),
                 "min_height_above_table": float(scene.heights(verts).min()),
                 "min_distance_to_object": float(tree.query(verts)[0].min()),
+                "refinement": _refinement(grasps, k),
             }
         )
     return out
+
+
+def _finite_or_none(x: np.ndarray | None, k: int) -> float | None:
+    return None if x is None or not np.isfinite(x[k]) else float(x[k])
+
+
+def _refinement(grasps: GraspResult, k: int) -> dict[str, Any] | None:
+    """Grasp k's refinement record (None when guidance was off): steps run, whether a
+    non-finite energy stopped it (the last finite sample was kept), energy before and after."""
+    if grasps.nonfinite is None:
+        return None
+    return {
+        "steps": grasps.refine_steps,
+        "nonfinite": bool(grasps.nonfinite[k]),
+        "energy_before": _finite_or_none(grasps.energy_before, k),
+        "energy_after": _finite_or_none(grasps.energy_after, k),
+    }
 
 
 def _write_obj(path: Path, vertices: np.ndarray, faces: np.ndarray) -> None:
@@ -230,11 +254,14 @@ def write_outputs(
         "global_orient (3, about the wrist) | transl (3); vertices = LBS(betas, pose) + transl",
         "table_plane": scene.table_plane.tolist(),
         "table_plane_note": "n·x + d = 0 from RANSAC on the input, n toward the camera (up)",
-        "table_plane_predicted": grasps.table_plane.tolist(),
+        "table_plane_predicted": None if grasps.table_plane is None
+        else grasps.table_plane.tolist(),
         "object_centroid": scene.object_cloud.mean(axis=0).astype(float).tolist(),
         "preprocess_counts": dataclasses.asdict(scene.stats),
-        "sampling": {"num": len(grasps.hand), "steps": grasps.steps, "eta": grasps.eta,
-                     "seed": grasps.seed},
+        "sampling": {"num": len(grasps.hand), "sampler": grasps.sampling.sampler,
+                     "steps": grasps.steps, "eta": grasps.eta, "seed": grasps.seed,
+                     "guidance_applied": grasps.guidance_mode,
+                     "guidance": config_to_dict(grasps.sampling.guidance)},
         "grasps": describe_grasps(grasps=grasps, scene=scene),
     }  # fmt: skip
     (folder / "grasps.json").write_text(json.dumps(record, indent=2) + "\n")
@@ -325,7 +352,13 @@ def sample_capture(
             checkpoint = SHIPPED_CHECKPOINT
         model = load_sampling_model(checkpoint, device=config.device)
     grasps = generate_grasps(
-        scene.points, model, num=config.num, steps=config.steps, eta=config.eta, seed=config.seed
+        scene.points,
+        model,
+        num=config.num,
+        config=config.sampling,
+        seed=config.seed,
+        point_labels=scene.labels,
+        table_plane=scene.table_plane,
     )
     header = {
         "input": {

@@ -29,6 +29,7 @@ __all__ = [
     "training_done",
     "run_trainings",
     "eval_command",
+    "GUIDANCE_COLUMNS",
 ]
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -69,6 +70,13 @@ SMALL_BENCHMARK: dict[str, tuple[Row, ...]] = {
             needs=("configs/small/pcn_object.yaml",),
         ),
     ),
+}
+
+
+# Extra columns of ``eval_command(guidance_columns=True)``: role -> (name suffix, guidance mode).
+GUIDANCE_COLUMNS: dict[str, tuple[tuple[str, str], ...]] = {
+    "ours": ((" + guidance", "guided"), (" + guidance + refinement", "refined")),
+    "gc": ((" + refinement", "refined"),),
 }
 
 
@@ -204,16 +212,27 @@ def eval_command(
     max_scenes: int | None = None,
     workers: int = 2,
     root: Path = ROOT,
+    guidance_columns: bool = False,
 ) -> list[str]:
     """The ``scripts/eval.py`` call (run from ``root``) that scores every row of ``split`` side
-    by side (GT first), with the target checks of each row's role."""
+    by side (GT first), with the target checks of each row's role.
+
+    guidance_columns: also score the "ours" row with guided sampling ("Ours + guidance") and
+    with guided sampling + refinement ("Ours + guidance + refinement"), and the "gc" row with
+    refinement ("GC + refinement"): the same checkpoints, passed as ``CKPT@MODE``
+    (:data:`GUIDANCE_COLUMNS`)."""
     rows = SMALL_BENCHMARK[split]
     trainings = {t.config: t for t in plan(split, root=root)}
     argv = [sys.executable, "scripts/eval.py", "--split", split]
+    extra: list[str] = []
     for row in rows:
         ckpt = trainings[row.config].checkpoint
         shown = ckpt.relative_to(root) if ckpt.is_relative_to(root) else ckpt
         argv += ["--checkpoint", str(shown), "--name", row.name]
+        if guidance_columns:
+            for suffix, mode in GUIDANCE_COLUMNS.get(row.role or "", ()):
+                extra += ["--checkpoint", f"{shown}@{mode}", "--name", f"{row.name}{suffix}"]
+    argv += extra
     roles = ",".join(f"{r.role}={r.name}" for r in rows if r.role)
     argv += ["--roles", roles, "--workers", str(workers), "--out", str(out)]
     argv += ["--overwrite"]  # the benchmark owns its folder: a rerun replaces the last table

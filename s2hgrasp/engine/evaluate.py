@@ -34,7 +34,8 @@ from tqdm import tqdm
 from s2hgrasp.engine.config import TrainConfig
 from s2hgrasp.hand.params import HAND_DIM, HAND_POSE
 from s2hgrasp.metrics import GraspMetrics, score_grasps
-from s2hgrasp.models.baselines import TwoStageNet, build_from_config
+from s2hgrasp.models.baselines import build_from_config
+from s2hgrasp.sampling import SamplingConfig, generator_refusal, sample_grasps
 
 __all__ = [
     "ArchTrainConfig",
@@ -62,16 +63,17 @@ ArchTrainConfig = TrainConfig
 class EvalOptions:
     """How grasps are generated and scored.
 
-    samples: K grasps per scene; ddim_steps / eta: DDIM settings of diffusion models (None:
-    the model's defaults); batch_size: scenes per sampling batch (also the sharding unit);
+    samples: K grasps per scene; sampling: solver, steps / η of diffusion models (None: the
+    model's defaults) and physics guidance (default "none": the generators as trained; a
+    method may override the mode, see :func:`split_method_spec`); batch_size: scenes per
+    sampling batch (also the sharding unit);
     seed: base seed of the sampling generators; metrics: ``METRIC_NAMES`` entries or "all";
     workers: scoring processes; shard: (K, N) of ``--shard K/N``; device: "auto", "cpu",
     "cuda" or "cuda:N" (sampling runs there; scoring is on the CPU).
     """
 
     samples: int = 1
-    ddim_steps: int | None = None
-    eta: float | None = None
+    sampling: SamplingConfig = dataclasses.field(default_factory=lambda: unguided_sampling())
     batch_size: int = 16
     seed: int = 0
     metrics: tuple[str, ...] = ("all",)
@@ -88,6 +90,35 @@ class EvalOptions:
         k, n = self.shard
         if n < 1 or not 0 <= k < n:
             raise ValueError(f"shard {k}/{n}: need 0 <= K < N")
+        self.sampling.validate()
+
+
+def unguided_sampling() -> SamplingConfig:
+    """Evaluation's default sampling: the checkpoint's solver settings, guidance off."""
+    from s2hgrasp.guidance.config import GuidanceConfig
+
+    return SamplingConfig(guidance=GuidanceConfig(mode="none"))
+
+
+def split_method_spec(spec: str | Path) -> tuple[Path, str | None]:
+    """``CKPT`` or ``CKPT@MODE`` (MODE a guidance mode: none, guided, refined) -> (path, mode
+    or None). The suffix lets one checkpoint be scored as several columns ("Ours",
+    "Ours + guidance", "Ours + guidance + refinement")."""
+    from s2hgrasp.guidance.config import GUIDANCE_MODES
+
+    text = str(spec)
+    head, sep, tail = text.rpartition("@")
+    if sep and tail in GUIDANCE_MODES:
+        return Path(head), tail
+    return Path(text), None
+
+
+def method_sampling(options: EvalOptions, mode: str | None) -> SamplingConfig:
+    """``options.sampling`` with the guidance mode of one method (None: unchanged)."""
+    if mode is None:
+        return options.sampling
+    guidance = dataclasses.replace(options.sampling.guidance, mode=mode)
+    return dataclasses.replace(options.sampling, guidance=guidance)
 
 
 @dataclasses.dataclass
@@ -384,11 +415,14 @@ def load_generator(
         build_model=build_from_config,
     )
     model = loaded.model
-    if not getattr(model, "generates_grasps", True):
-        raise ValueError(
-            f"checkpoint {path} is a {loaded.cfg.arch} model, which generates no grasps "
-            "(evaluate the pcn_gc / pcn_dg pipelines built on it)"
+    refusal = generator_refusal(model, loaded.cfg)
+    if refusal is not None:
+        hint = (
+            " (evaluate the pcn_gc / pcn_dg pipelines built on it)"
+            if "completion" in refusal
+            else ""
         )
+        raise ValueError(f"checkpoint {path} is {refusal}{hint}")
     return model, loaded.cfg
 
 
@@ -523,15 +557,22 @@ def evaluate_model(
     scene_set: SceneSet,
     options: EvalOptions,
     batches: SceneBatches | None = None,
+    sampling: SamplingConfig | None = None,
 ) -> list[GraspRecord]:
     """Sample K grasps per scene of this shard with ``model`` and score them.
 
+    Sampling is ``s2hgrasp.sampling.sample_grasps`` (the same path as ``scripts/sample.py``),
+    given the scenes' clouds and point labels (as every network may use them), never their
+    table plane, mesh or annotation: guidance fits its plane to the labelled table points.
     batches: this shard's scenes as ``shard_scenes`` returns them (read once and shared by
-    every method); None reads them here.
+    every method); None reads them here. sampling: this method's settings (None:
+    ``options.sampling``).
     """
     from s2hgrasp.engine.distributed import resolve_device
 
     options.validate()
+    sampling = options.sampling if sampling is None else sampling
+    sampling.validate()
     device = resolve_device(options.device)
     model.to(device).eval()
     batches = shard_scenes(scene_set, options) if batches is None else batches
@@ -542,16 +583,15 @@ def evaluate_model(
             continue
         points = torch.as_tensor(np.stack([s.points for s in scenes]), device=device)
         gen = torch.Generator(device=device).manual_seed(_batch_seed(options.seed, b))
-        kwargs: dict[str, Any] = {"num_grasps": options.samples, "generator": gen}
-        if options.ddim_steps is not None:
-            kwargs["steps"] = options.ddim_steps
-        if options.eta is not None:
-            kwargs["eta"] = options.eta
-        if isinstance(model, TwoStageNet):
-            labels = np.stack([s.point_labels for s in scenes])
-            kwargs["point_labels"] = torch.as_tensor(labels, device=device)
-        with torch.no_grad():
-            hands = model.sample(points, **kwargs).hand  # (B, K, 61)
+        labels = torch.as_tensor(np.stack([s.point_labels for s in scenes]), device=device)
+        hands = sample_grasps(
+            model,
+            points,
+            num_grasps=options.samples,
+            config=sampling,
+            generator=gen,
+            point_labels=labels,
+        ).hand  # (B, K, 61)
         all_scenes += scenes
         all_hands.append(hands.double().cpu().numpy())
     if not all_scenes:
@@ -661,6 +701,9 @@ def object_folder_scenes(
     )
 
 
+_MODE_SUFFIX = {"guided": " + guidance", "refined": " + guidance + refinement"}
+
+
 def _unique_names(names: list[str]) -> list[str]:
     out: list[str] = []
     for n in names:
@@ -694,9 +737,12 @@ def run_evaluation(
     One shard (N = 1): the report is written to ``out_dir`` (``s2hgrasp.engine.report``).
     N > 1: the shard's records go to ``out_dir/shards/``; the shard that finds every shard
     done merges them and writes the report (as the dataset builder does).
-    names: column names (default: each checkpoint's ``run.name``). roles: role -> column
+    checkpoints: paths, each optionally ``PATH@MODE`` to score it with guidance MODE
+    (:func:`split_method_spec`). names: column names (default: each checkpoint's ``run.name``,
+    plus " + guidance" / " + guidance + refinement" for a mode suffix). roles: role -> column
     name for the target checks (``s2hgrasp.engine.report.check_targets``).
     """
+    from s2hgrasp.config import config_to_dict
     from s2hgrasp.engine import report
 
     options.validate()
@@ -706,11 +752,15 @@ def run_evaluation(
         raise ValueError(f"{len(names)} names for {len(checkpoints)} checkpoints")
     if len(scene_set) == 0:
         raise ValueError("there are no test scenes")
-    models, method_names = [], []
-    for i, path in enumerate(checkpoints):
+    models, method_names, paths, samplings = [], [], [], []
+    for i, spec in enumerate(checkpoints):
+        path, mode = split_method_spec(spec)
         model, cfg = load_generator(path, overrides=overrides)
         models.append(model)
-        method_names.append(names[i] if names is not None else cfg.run.name)
+        paths.append(path)
+        samplings.append(method_sampling(options, mode))
+        default = cfg.run.name + _MODE_SUFFIX.get(mode or "none", "")
+        method_names.append(names[i] if names is not None else default)
     method_names = _unique_names(method_names)
     records: list[GraspRecord] = []
     hands: dict[str, nn.Module] = {}
@@ -721,15 +771,24 @@ def run_evaluation(
         records += evaluate_annotations(
             scene_set=scene_set, hand=gt_hand, options=options, batches=batches
         )
-    for name, model in zip(method_names, models, strict=True):
+    for name, model, sampling in zip(method_names, models, samplings, strict=True):
         hands[name] = model.hand
+        print(f"{name}: guidance {sampling.guidance.mode}, sampler {sampling.sampler}")
         records += evaluate_model(
-            method=name, model=model, scene_set=scene_set, options=options, batches=batches
+            method=name,
+            model=model,
+            scene_set=scene_set,
+            options=options,
+            batches=batches,
+            sampling=sampling,
         )
     meta = {
         "title": title,
         "methods": ([GT_METHOD] if scene_set.has_annotations else []) + method_names,
-        "checkpoints": {n: str(p) for n, p in zip(method_names, checkpoints, strict=True)},
+        "checkpoints": {n: str(p) for n, p in zip(method_names, paths, strict=True)},
+        "guidance": {
+            n: config_to_dict(c.guidance) for n, c in zip(method_names, samplings, strict=True)
+        },
         "scenes": scene_set.describe(),
         "num_scenes": len(scene_set),
         "options": {
@@ -826,8 +885,9 @@ def run_evaluation_cli(
         raise ValueError("give at least one --checkpoint")
     if (split is None) == (objects is None):
         raise ValueError("give exactly one of --split view|object and --objects FOLDER")
-    for path in checkpoints:
-        if not Path(path).is_file():
+    for spec in checkpoints:
+        path = split_method_spec(spec)[0]
+        if not path.is_file():
             raise ValueError(f"checkpoint {path} does not exist")
     if objects is not None:
         build = load_config(BuildConfig, data_config) if data_config else BuildConfig()
@@ -838,13 +898,17 @@ def run_evaluation_cli(
         title = f"Unseen objects: {objects} ({poses} poses × {views} views)"
     else:
         if data is None:
-            _, cfg = load_generator(checkpoints[0], overrides=overrides)
+            _, cfg = load_generator(split_method_spec(checkpoints[0])[0], overrides=overrides)
             data = str(cfg.data.root)
         scene_set = DatasetScenes(root=data, split=split, max_scenes=max_scenes)  # type: ignore[arg-type]
         test_name = f"{split}"
         title = f"{'View' if split == 'view' else 'Object'}-S2HGD test ({data})"
     if out is None:
-        stems = "-".join(names) if names else "-".join(Path(c).parent.name for c in checkpoints)
+        stems = (
+            "-".join(names)
+            if names
+            else "-".join(split_method_spec(c)[0].parent.name for c in checkpoints)
+        )
         out = str(Path("outputs") / "eval" / f"{stems}_{test_name}")
     return run_evaluation(
         checkpoints=checkpoints,

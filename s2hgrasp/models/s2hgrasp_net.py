@@ -1,7 +1,11 @@
 """The full S2HGrasp network (Wang et al., CVPR 2024): Global Perception + DiffuGrasp.
 
 ``S2HGraspNet(batch)`` computes the training losses (``S2HGraspLosses``, the same type in every
-mode); ``sample(points, num_grasps=K, steps=..., eta=...)`` draws K grasps per scene by DDIM.
+mode); ``sample(points, num_grasps=K, steps=..., eta=...)`` draws K grasps per scene by DDIM
+through ``s2hgrasp.sampling.sample_grasps`` (which holds the denoising loop; the network exposes
+its pieces: ``sampling_context`` encodes once, ``denoise`` is one x0 prediction,
+``camera_hands`` maps back to the camera frame). It implements
+``s2hgrasp.sampling.GraspGenerator``.
 
 Frames. The model re-centres every scene on its cloud centroid c (camera frame minus c) and
 works there; inputs and outputs are in the caller's camera frame. Re-centring is a pure
@@ -32,7 +36,7 @@ from torch import nn
 
 from s2hgrasp.diffusion.normalization import HandNormalizer, default_bounds
 from s2hgrasp.diffusion.schedule import NoiseSchedule, make_schedule
-from s2hgrasp.diffusion.solvers import make_sampler
+from s2hgrasp.guidance.config import GuidanceConfig
 from s2hgrasp.hand.params import HAND_DIM, TRANSL
 from s2hgrasp.models.diffugrasp import DiffuGraspConfig, DiffuGraspDenoiser
 from s2hgrasp.models.global_perception import CategoryHead, ShapeCompletionHead, TablePlaneHead
@@ -51,6 +55,14 @@ from s2hgrasp.models.losses import (
 )
 from s2hgrasp.models.scene_encoder import SceneEncoder, SceneEncoderConfig, SceneEncoding
 from s2hgrasp.objects import CATEGORIES
+from s2hgrasp.sampling import (
+    DiffusionContext,
+    DiffusionSampling,
+    GraspSamples,
+    InputContract,
+    SamplingConfig,
+    sample_grasps,
+)
 
 __all__ = [
     "S2HGraspConfig",
@@ -104,21 +116,6 @@ class S2HGraspConfig:
     perception: GlobalPerceptionConfig = dataclasses.field(default_factory=GlobalPerceptionConfig)
     diffusion: DiffusionConfig = dataclasses.field(default_factory=DiffusionConfig)
     loss: LossWeights = dataclasses.field(default_factory=LossWeights)
-
-
-@dataclasses.dataclass
-class GraspSamples:
-    """Output of ``S2HGraspNet.sample``, in the caller's (camera) frame, metres.
-
-    hand: (B, K, 61) sampled grasps. table_plane: (B, 4) regressed plane.
-    completion: (B, Nf, 3) GSP fine points, or None without Global Perception.
-    category_logits: (B, num_categories), or None without Global Perception.
-    """
-
-    hand: torch.Tensor
-    table_plane: torch.Tensor
-    completion: torch.Tensor | None
-    category_logits: torch.Tensor | None
 
 
 def _field(batch: Mapping[str, torch.Tensor] | Any, name: str) -> torch.Tensor:
@@ -300,65 +297,96 @@ class S2HGraspNet(nn.Module):
             plane_fit=z,
         )
 
-    # -- sampling ---------------------------------------------------------------------------
+    # -- sampling (the loop is ``s2hgrasp.sampling.sample_grasps``) -------------------------
+    @property
+    def input_contract(self) -> InputContract:
+        """Scene clouds of any size (object + table points, xyz only); no labels needed."""
+        return InputContract(num_points=None, needs_point_labels=False)
+
+    @property
+    def diffusion_sampling(self) -> DiffusionSampling:
+        """The noise schedule, the default steps / η, the Ĥ_0 clamp and the normalizer."""
+        d = self.cfg.diffusion
+        return DiffusionSampling(
+            schedule=self.schedule,
+            steps=d.sample_steps,
+            eta=d.eta,
+            clip_x0=d.clip_x0,
+            normalizer=self.normalizer,
+        )
+
+    @torch.no_grad()
+    def sampling_context(self, points: torch.Tensor, *, num_grasps: int) -> DiffusionContext:
+        """Encode B scenes once for K grasps each: the denoiser's memory (one per scene) and
+        the heads' outputs in the camera frame. points: (B, N, 3) camera frame, metres."""
+        points = points.float()
+        B, K = points.shape[0], num_grasps
+        scene, c = self.encode(points)
+        memory = self.denoiser.memory(scene)  # B scenes' K/V, shared by their K grasps
+        F_s = scene.global_feature
+        plane = self.plane_head(F_s)
+        plane = torch.cat(
+            [plane[:, :3], plane[:, 3:] - (plane[:, :3] * c).sum(-1, keepdim=True)], -1
+        )
+        completion = logits = None
+        if self.cfg.use_global_perception:
+            completion = self.gsp(F_s).fine + c[:, None]
+            logits = self.gcp(F_s)
+        return DiffusionContext(
+            num_scenes=B,
+            num_grasps=K,
+            centroid=c,
+            memory=memory,
+            table_plane=plane,
+            completion=completion,
+            category_logits=logits,
+        )
+
+    @torch.no_grad()
+    def denoise(self, x: torch.Tensor, t: int, context: DiffusionContext) -> torch.Tensor:
+        """x: (B·K, 61) normalized H_t at timestep t -> (B·K, 61) normalized Ĥ_0."""
+        t_batch = torch.full((x.shape[0],), int(t), dtype=torch.long, device=x.device)
+        return self.denoiser(x, t_batch, memory=context.memory)
+
+    def camera_hands(self, x: torch.Tensor, context: DiffusionContext) -> torch.Tensor:
+        """x: (B·K, 61) normalized hands of the re-centred frame -> (B, K, 61) camera frame
+        (differentiable: guidance takes gradients through it)."""
+        B, K = context.num_scenes, context.num_grasps
+        H = self.normalizer.denormalize(x)
+        c = context.centroid.repeat_interleave(K, dim=0)
+        H = torch.cat([H[:, : TRANSL.start], H[:, TRANSL] + c], dim=-1)
+        return H.view(B, K, HAND_DIM)
+
     @torch.no_grad()
     def sample(
         self,
         points: torch.Tensor,
         *,
         num_grasps: int = 1,
+        generator: torch.Generator | None = None,
+        point_labels: torch.Tensor | None = None,
         steps: int | None = None,
         eta: float | None = None,
-        generator: torch.Generator | None = None,
+        sampler: str = "ddim",
     ) -> GraspSamples:
-        """K grasps per scene by DDIM (the scene is encoded once, its tokens repeated K times).
+        """K grasps per scene by DDIM, without guidance: ``sample_grasps`` with
+        ``SamplingConfig(guidance=GuidanceConfig(mode="none"))``.
 
-        points: (B, N, 3) float scene clouds, camera frame, metres.
-        num_grasps: K; steps: DDIM steps (default ``cfg.diffusion.sample_steps``); eta: η
-        (default ``cfg.diffusion.eta``); generator: for the start noise and η > 0 noise.
-        Runs in eval mode (restored afterwards). Returns ``GraspSamples`` in the caller's frame.
+        points: (B, N, 3) float scene clouds, camera frame, metres. num_grasps: K; steps: DDIM
+        steps (default ``cfg.diffusion.sample_steps``); eta: η (default ``cfg.diffusion.eta``);
+        generator: for the start noise and η > 0 noise; point_labels: unused (xyz only).
+        Returns ``GraspSamples`` in the caller's frame.
         """
-        if num_grasps < 1:
-            raise ValueError(f"num_grasps must be >= 1, got {num_grasps}")
-        steps = self.cfg.diffusion.sample_steps if steps is None else steps
-        eta = self.cfg.diffusion.eta if eta is None else eta
-        was_training = self.training
-        self.eval()
-        try:
-            points = points.float()
-            B = points.shape[0]
-            K = num_grasps
-            scene, c = self.encode(points)
-            memory = self.denoiser.memory(scene.repeat_interleave(K))  # (B·K, M + 1, D)
-            sampler = make_sampler("ddim", self.schedule, clip_sample=self.cfg.diffusion.clip_x0)
-            sampler.set_timesteps(steps)
-            gen_device = generator.device if generator is not None else points.device
-            x = torch.randn(B * K, HAND_DIM, generator=generator, device=gen_device).to(
-                points.device
-            )
-            for t in sampler.timesteps.tolist():
-                t_batch = torch.full((B * K,), t, dtype=torch.long, device=points.device)
-                x0 = self.denoiser(x, t_batch, memory=memory)
-                x = sampler.step(x0, t, x, eta=eta, generator=generator).prev_sample
-            H = self.normalizer.denormalize(x)
-            H[:, TRANSL] = H[:, TRANSL] + c.repeat_interleave(K, dim=0)
-            F_s = scene.global_feature
-            plane = self.plane_head(F_s)
-            plane = torch.cat(
-                [plane[:, :3], plane[:, 3:] - (plane[:, :3] * c).sum(-1, keepdim=True)], -1
-            )
-            completion = logits = None
-            if self.cfg.use_global_perception:
-                completion = self.gsp(F_s).fine + c[:, None]
-                logits = self.gcp(F_s)
-            return GraspSamples(
-                hand=H.view(B, K, HAND_DIM),
-                table_plane=plane,
-                completion=completion,
-                category_logits=logits,
-            )
-        finally:
-            self.train(was_training)
+        del point_labels
+        config = SamplingConfig(
+            sampler=sampler,  # type: ignore[arg-type]
+            steps=steps,
+            eta=eta,
+            guidance=GuidanceConfig(mode="none"),
+        )
+        return sample_grasps(
+            self, points, num_grasps=num_grasps, config=config, generator=generator
+        )
 
 
 def build_model(cfg: S2HGraspConfig, hand: nn.Module | None = None) -> S2HGraspNet:

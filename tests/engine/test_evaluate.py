@@ -37,6 +37,8 @@ from s2hgrasp.engine.evaluate import (
     shard_batches,
 )
 from s2hgrasp.engine.report import TABLE_ROWS, read_records_csv
+from s2hgrasp.guidance.config import GuidanceConfig
+from s2hgrasp.sampling import SamplingConfig, is_grasp_generator
 from s2hgrasp.grasps.io import GraspSet, grasp_path, save_grasps
 from s2hgrasp.hand import load_hand
 from s2hgrasp.metrics import score_grasp
@@ -150,7 +152,13 @@ def checkpoints(tmp_path_factory) -> list[Path]:
     ]
 
 
-OPTIONS = EvalOptions(samples=2, ddim_steps=2, batch_size=2, workers=1, progress=False)
+OPTIONS = EvalOptions(
+    samples=2,
+    sampling=SamplingConfig(steps=2, guidance=GuidanceConfig(mode="none")),
+    batch_size=2,
+    workers=1,
+    progress=False,
+)
 
 
 @pytest.fixture(scope="module")
@@ -367,7 +375,7 @@ def test_baselines_train_with_the_engine_and_evaluate(tiny_root, tmp_path):
     assert loaded_cfg.arch == "pcn_gc"
     for k, v in loaded.pcn.state_dict().items():
         assert torch.equal(v, pcn_weights[k]), k  # stage 1 stayed frozen through training
-    with pytest.raises(ValueError, match="generates no grasps"):
+    with pytest.raises(ValueError, match="it does not generate grasps"):
         load_generator(res.last_checkpoint)
 
     scenes = DatasetScenes(root=tiny_root, split="view", max_scenes=2)
@@ -412,7 +420,7 @@ def test_baseline_configs_load_and_build(name, hand):
     if arch in ("pcn_gc", "pcn_dg"):
         assert str(cfg.init_from) == "runs/pcn_object/ckpt_last.pt"
     model = build_from_config(cfg, hand=hand)
-    assert getattr(model, "generates_grasps", True) == (arch != "pcn")
+    assert is_grasp_generator(model) == (arch != "pcn")
 
 
 def _summary(method: str, *, vol: float, disp: float, contact: float, axis: float, angle: float):

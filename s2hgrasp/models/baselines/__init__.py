@@ -10,9 +10,11 @@ table (no string registry): ``build_arch(arch=..., model=..., baseline=...)``.
 | "pcn_dg" | ``TwoStageNet(PCN, S2HGraspNet)``, ``use_global_perception: false`` | Table 3 |
 
 Every network has the training engine's calling convention: ``model(batch) -> losses``
-dataclass with a scalar ``total``; the grasp generators also ``sample(points, num_grasps=K,
-steps=, eta=, generator=) -> .hand (B, K, 61)`` in the caller's frame, and expose ``hand``.
-``generates_grasps`` (False for PCN) tells the engine whether grasp metrics apply.
+dataclass with a scalar ``total``; the grasp generators implement
+``s2hgrasp.sampling.GraspGenerator`` (``hand``, ``input_contract``, ``sample(points,
+num_grasps=K, generator=) -> GraspSamples`` in the caller's frame);
+``s2hgrasp.sampling.is_grasp_generator`` (False for PCN) tells the engine whether grasp metrics
+apply.
 """
 
 from __future__ import annotations
@@ -26,7 +28,6 @@ import torch
 from torch import nn
 
 from s2hgrasp.models.baselines.graspcvae import (
-    GeneratedGrasps,
     GraspCVAE,
     GraspCVAEConfig,
     GraspCVAELosses,
@@ -40,7 +41,6 @@ __all__ = [
     "ARCHS",
     "Arch",
     "BaselineConfig",
-    "GeneratedGrasps",
     "GraspCVAE",
     "GraspCVAEConfig",
     "GraspCVAELossWeights",

@@ -45,9 +45,9 @@ from s2hgrasp.models.losses import (
     vertex_loss,
     vertex_normals,
 )
+from s2hgrasp.sampling import GraspSamples, InputContract
 
 __all__ = [
-    "GeneratedGrasps",
     "GraspCVAE",
     "GraspCVAEConfig",
     "GraspCVAELossWeights",
@@ -108,18 +108,6 @@ class GraspCVAELosses:
     penetration: torch.Tensor
 
 
-@dataclasses.dataclass
-class GeneratedGrasps:
-    """What a baseline's ``sample`` returns, in the caller's (camera) frame, metres.
-
-    hand: (B, K, 61) grasps. completion: (B, Nf, 3) the completed object points a two-stage
-    pipeline generated on, or None.
-    """
-
-    hand: torch.Tensor
-    completion: torch.Tensor | None = None
-
-
 def batch_field(batch: Mapping[str, torch.Tensor] | Any, name: str) -> torch.Tensor:
     """A field of a batch dict or of a ``SampleBatch``; a clear error when missing."""
     try:
@@ -153,9 +141,7 @@ def _dtype_of(module: nn.Module) -> torch.dtype:
 class GraspCVAE(nn.Module):
     """GraspTTA's GraspCVAE on scene clouds. hand: the hand layer (``load_hand``) or any module
     with ``forward_vector(H (B, 61)) -> .vertices (B, V, 3)``, ``faces`` and
-    ``contact_vertex_ids``."""
-
-    generates_grasps = True
+    ``contact_vertex_ids``. Implements ``s2hgrasp.sampling.GraspGenerator``."""
 
     def __init__(self, cfg: GraspCVAEConfig, hand: nn.Module) -> None:
         super().__init__()
@@ -179,6 +165,11 @@ class GraspCVAE(nn.Module):
     @property
     def hand_dtype(self) -> torch.dtype:
         return _dtype_of(self.hand)
+
+    @property
+    def input_contract(self) -> InputContract:
+        """Scene clouds of any size (object + table points, xyz only); no labels needed."""
+        return InputContract(num_points=None, needs_point_labels=False)
 
     def _hand_vertices(self, H: torch.Tensor) -> torch.Tensor:
         return self.hand.forward_vector(H.to(self.hand_dtype)).vertices.to(H.dtype)
@@ -256,17 +247,18 @@ class GraspCVAE(nn.Module):
         points: torch.Tensor,
         *,
         num_grasps: int = 1,
-        steps: int | None = None,
-        eta: float | None = None,
         generator: torch.Generator | None = None,
         point_labels: torch.Tensor | None = None,
-    ) -> GeneratedGrasps:
-        """K grasps per scene, z drawn from the prior N(0, I).
+        steps: int | None = None,
+        eta: float | None = None,
+    ) -> GraspSamples:
+        """K grasps per scene, z drawn from the prior N(0, I), in one decoder pass.
 
         points: (B, N, 3) float scene clouds, camera frame, metres. num_grasps: K.
-        steps, eta: accepted for the common sampling signature of the generators and unused
-        (a CVAE decodes in one pass). generator: for z. point_labels: unused (GC sees xyz).
-        Runs in eval mode (restored afterwards). Returns ``GeneratedGrasps`` (B, K, 61).
+        generator: for z. point_labels: unused (GC sees xyz). steps, eta: accepted for the
+        diffusion models' signature and unused. Guidance and refinement are
+        ``s2hgrasp.sampling.sample_grasps``'s. Runs in eval mode (restored afterwards).
+        Returns ``GraspSamples`` (hand (B, K, 61); no plane, completion or categories).
         """
         del steps, eta, point_labels
         if num_grasps < 1:
@@ -284,6 +276,6 @@ class GraspCVAE(nn.Module):
             z = torch.randn(B * K, self.cfg.latent_dim, generator=generator, device=gen_device)
             H = self.normalizer.denormalize(self.decode(f_o, z.to(points.device)))
             H[:, TRANSL] = H[:, TRANSL] + c.repeat_interleave(K, dim=0)
-            return GeneratedGrasps(hand=H.view(B, K, HAND_DIM))
+            return GraspSamples(hand=H.view(B, K, HAND_DIM))
         finally:
             self.train(was_training)

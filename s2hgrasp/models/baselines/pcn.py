@@ -59,9 +59,8 @@ class PCNLosses:
 
 
 class PCN(nn.Module):
-    """points (B, N, 3) camera frame [+ point_labels] -> completed object (B, Nf, 3)."""
-
-    generates_grasps = False
+    """points (B, N, 3) camera frame [+ point_labels] -> completed object (B, Nf, 3).
+    Not a grasp generator (``s2hgrasp.sampling.is_grasp_generator`` is False)."""
 
     def __init__(self, cfg: PCNConfig) -> None:
         super().__init__()

@@ -24,8 +24,10 @@ from typing import Any
 import torch
 from torch import nn
 
-from s2hgrasp.models.baselines.graspcvae import GeneratedGrasps, batch_field
+from s2hgrasp.guidance.config import GuidanceConfig
+from s2hgrasp.models.baselines.graspcvae import batch_field
 from s2hgrasp.models.baselines.pcn import PCN
+from s2hgrasp.sampling import GraspSamples, InputContract, SamplingConfig, sample_grasps
 
 __all__ = ["TwoStageNet", "two_stage_init_weights"]
 
@@ -39,9 +41,9 @@ def two_stage_init_weights(pcn_weights: dict[str, torch.Tensor]) -> dict[str, to
 
 class TwoStageNet(nn.Module):
     """Frozen PCN in front of a grasp generator with the common calling convention
-    (``generator(batch) -> losses``, ``generator.sample(points, num_grasps=K, ...)``)."""
-
-    generates_grasps = True
+    (``generator(batch) -> losses``, ``generator.sample(points, num_grasps=K, ...)``).
+    Implements ``s2hgrasp.sampling.GraspGenerator``; ``sample_grasps`` completes the cloud with
+    the PCN and samples the second stage on it (guidance sees the PCN completion as object)."""
 
     def __init__(self, *, pcn: PCN, generator: nn.Module) -> None:
         super().__init__()
@@ -58,6 +60,13 @@ class TwoStageNet(nn.Module):
     @property
     def hand_dtype(self) -> torch.dtype:
         return self.generator.hand_dtype
+
+    @property
+    def input_contract(self) -> InputContract:
+        """Scene clouds; (B, N) point labels are needed when the PCN encodes the object only."""
+        return InputContract(
+            num_points=None, needs_point_labels=getattr(self.pcn.cfg, "input", "scene") == "object"
+        )
 
     def train(self, mode: bool = True) -> TwoStageNet:
         super().train(mode)
@@ -106,19 +115,21 @@ class TwoStageNet(nn.Module):
         points: torch.Tensor,
         *,
         num_grasps: int = 1,
-        steps: int | None = None,
-        eta: float | None = None,
         generator: torch.Generator | None = None,
         point_labels: torch.Tensor | None = None,
-    ) -> GeneratedGrasps:
+        steps: int | None = None,
+        eta: float | None = None,
+    ) -> GraspSamples:
         """points: (B, N, 3) camera frame; point_labels: (B, N), needed when the PCN's input is
-        "object". Other arguments as the generator's ``sample``. Returns (B, K, 61) grasps and
-        the completion (B, Nf, 3)."""
-        cloud, _, completion = self.completed_cloud(points, point_labels)
-        kwargs: dict[str, Any] = {"num_grasps": num_grasps, "generator": generator}
-        if steps is not None:
-            kwargs["steps"] = steps
-        if eta is not None:
-            kwargs["eta"] = eta
-        out = self.generator.sample(cloud, **kwargs)
-        return GeneratedGrasps(hand=out.hand, completion=completion)
+        "object". steps / eta: the second stage's diffusion settings (None: its defaults).
+        ``sample_grasps`` without guidance. Returns (B, K, 61) grasps and the PCN completion
+        (B, Nf, 3)."""
+        config = SamplingConfig(steps=steps, eta=eta, guidance=GuidanceConfig(mode="none"))
+        return sample_grasps(
+            self,
+            points,
+            num_grasps=num_grasps,
+            config=config,
+            generator=generator,
+            point_labels=point_labels,
+        )

@@ -1,0 +1,107 @@
+"""Settings of physics-guided sampling and test-time refinement (``GuidanceConfig``).
+
+One dataclass, loaded from YAML by ``s2hgrasp.config`` like every other config and written
+beside every result (``grasps.json`` of ``scripts/sample.py``, ``summary.json`` of
+``scripts/eval.py``). The modes:
+
+- ``"none"``: the generator's own samples.
+- ``"guided"``: at each of the last ``last_steps`` denoising steps the x0 prediction Ĥ_0 moves
+  one normalised step down the energy gradient (DexGraspAnything, Zhong et al. CVPR 2025, which
+  follows the physics-guided diffusion of DiffusionPolicy-style samplers): the gradient of the
+  energy of the de-normalised hands w.r.t. the normalised Ĥ_0 is rescaled to the fixed length
+  ``scale`` per grasp (so the step does not depend on the energy's units or magnitude), each
+  component clipped to ±``clip``. A one-pass generator (GraspCVAE) has no steps to guide: there
+  "guided" is "none" (a printed note says so).
+- ``"refined"``: "guided" (where there are steps), then ``refine_steps`` Adam steps (learning
+  rate ``refine_lr``, normalised units) on energy + ``prior_weight`` · ‖x − x_drawn‖² in the
+  normalised 61-vector space (GraspTTA's test-time adaptation, with a prior that keeps the grasp
+  near what the model drew). ``clamp_joint_limits`` clamps the final pose to the hand's joint
+  limits.
+
+The energy (``s2hgrasp.guidance.energy``) sees only the input cloud: object points (the labelled
+ones, or those more than ``object_height`` above the table plane), the model's completion, and a
+table plane (the caller's, a fit to the labelled table points, or the model's regressed plane).
+A scene with fewer than ``min_object_points`` object points is sampled without guidance.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Literal
+
+from s2hgrasp.guidance.energy import EnergyWeights
+
+__all__ = ["GUIDANCE_MODES", "GuidanceConfig", "GuidanceMode", "default_energy_weights"]
+
+GuidanceMode = Literal["none", "guided", "refined"]
+GUIDANCE_MODES: tuple[str, ...] = ("none", "guided", "refined")
+
+
+def default_energy_weights() -> EnergyWeights:
+    """The energy weights guidance uses by default (tuned on the shipped duck example and a few
+    procedural objects rendered the same way, never on a benchmark test split)."""
+    return EnergyWeights(
+        penetration=1.0,
+        surface_pull=15.0,
+        table=1.0,
+        joint_limits=1.0,
+        self_penetration=100.0,
+        pull_radius=0.03,
+        table_margin=0.002,
+        self_distance=0.015,
+        max_depth=0.05,
+    )
+
+
+@dataclasses.dataclass
+class GuidanceConfig:
+    """Physics guidance of sampling (module docstring). Lengths in metres.
+
+    mode: "none", "guided" or "refined". weights: the energy terms' weights and thresholds.
+    last_steps: guide only the last this many denoising steps (None or 0: every step).
+    scale: length of the per-grasp guidance step on the normalised Ĥ_0 (normalised units: the
+    translation's 1.0 is ``diffusion.transl_bound``, 0.25 m by default). clip: per-component
+    clamp of that step. refine_steps: Adam steps of refinement; refine_lr: its learning rate
+    (normalised units); prior_weight: weight of ‖x − x_drawn‖² (normalised units) in the
+    refinement objective. clamp_joint_limits: clamp the refined pose to the joint limits.
+    vertex_samples: hand vertices the energy scores (a farthest-point subset ∪ the contact
+    zones; 0: all). surface_points: object points kept for the energy (random subset).
+    normal_neighbours: k of the normal estimate (observed points' normals face the camera at
+    the camera-frame origin). grid_size: cells per side of the energy's nearest-point lookup
+    (built once per batch over the object's box; 16 costs an eighth of 32). object_height:
+    without labels, points farther than this above the table plane are the object.
+    min_object_points: fewer object points than this: that scene is not guided (a warning is
+    printed).
+    """
+
+    mode: GuidanceMode = "refined"
+    weights: EnergyWeights = dataclasses.field(default_factory=default_energy_weights)
+    last_steps: int | None = 5
+    scale: float = 0.02
+    clip: float = 0.02
+    refine_steps: int = 20
+    refine_lr: float = 0.02
+    prior_weight: float = 1.0
+    clamp_joint_limits: bool = True
+    vertex_samples: int = 256
+    surface_points: int = 1024
+    normal_neighbours: int = 16
+    grid_size: int = 16
+    object_height: float = 0.005
+    min_object_points: int = 32
+
+    def validate(self) -> None:
+        if self.mode not in GUIDANCE_MODES:
+            raise ValueError(
+                f"guidance mode must be one of {', '.join(GUIDANCE_MODES)}, got {self.mode!r}"
+            )
+        if self.last_steps is not None and self.last_steps < 0:
+            raise ValueError(f"guidance last_steps must be >= 0, got {self.last_steps}")
+        for name in ("scale", "clip", "refine_lr", "prior_weight", "object_height"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"guidance {name} must be >= 0, got {getattr(self, name)}")
+        for name in ("refine_steps", "vertex_samples"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"guidance {name} must be >= 0, got {getattr(self, name)}")
+        if self.surface_points < 16 or self.min_object_points < 3:
+            raise ValueError("guidance surface_points must be >= 16 and min_object_points >= 3")

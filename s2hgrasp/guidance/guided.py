@@ -1,0 +1,369 @@
+"""Guided denoising steps and test-time refinement on the physics energy of sampled hands.
+
+Used by :func:`s2hgrasp.sampling.sample_grasps`; the settings are
+:class:`s2hgrasp.guidance.config.GuidanceConfig`, the energy ``s2hgrasp.guidance.energy``.
+
+- :func:`guidance_problem`: what the energy sees for a batch of B scenes, from the input cloud
+  only (never the true mesh or the annotated grasp):
+  the table plane is the caller's (a capture's RANSAC plane), else a least-squares fit to the
+  labelled table points (0 labels; at least ``min_object_points`` of them), else the model's
+  regressed plane. The fit comes before the regressed plane because, on the shipped example,
+  the small model's regressed plane is off by about a centimetre at the object while the
+  fit is exact to the sensor noise; both are input-only.
+  The object points are the labelled object points (1 labels), or without labels the points
+  more than ``object_height`` above that plane, ∪ the model's completion points above the
+  plane (S2HGrasp's GSP, a two-stage pipeline's PCN). They are subsampled (or repeated) to one
+  size per batch, at most ``surface_points``, with a generator seeded from the sampling
+  generator's seed (so guidance does not shift the sampling's random stream), and given normals
+  (``object_surface``). A scene with fewer than ``min_object_points`` observed object points,
+  or without a plane, is inactive: its energy is 0 and its grasps are left as drawn (a warning
+  is printed).
+- :func:`guided_x0`: one normalised gradient step on a denoiser's Ĥ_0.
+- :func:`refine`: Adam on energy + prior; non-finite values keep the last finite sample.
+
+Everything is batched over scenes and grasps; nothing loops over vertices or points.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+import weakref
+from collections.abc import Callable
+from typing import Any
+
+import torch
+from torch import Tensor
+
+from s2hgrasp.geometry.knn import farthest_point_sample
+from s2hgrasp.guidance.config import GuidanceConfig
+from s2hgrasp.guidance.energy import (
+    EnergyWeights,
+    ObjectSurface,
+    grasp_energy,
+    object_surface,
+    pull_vertex_ids,
+)
+from s2hgrasp.hand.params import BETAS, HAND_DIM, HAND_POSE
+
+__all__ = [
+    "GuidanceProblem",
+    "RefineResult",
+    "fit_plane",
+    "guidance_problem",
+    "guided_x0",
+    "energy_vertex_ids",
+    "problem_energy",
+    "refine",
+]
+
+
+@dataclasses.dataclass
+class GuidanceProblem:
+    """The energy of one batch. surface: B scenes' object points and normals; plane: (B, 4)
+    n·x + d = 0, n unit and up; active: (B,) bool, scenes the energy applies to; hand: the hand
+    layer; weights: the energy weights; vertex_ids: (V',) scored vertices or None (all)."""
+
+    surface: ObjectSurface
+    plane: Tensor
+    active: Tensor
+    hand: Any
+    weights: EnergyWeights
+    vertex_ids: Tensor | None
+
+
+def fit_plane(points: Tensor) -> Tensor:
+    """Least-squares plane of (n, 3) points: (4,) [n, d], n·x + d = 0, |n| = 1, oriented so that
+    the camera (the origin of the camera frame, which sees the table's top) is on the + side."""
+    c = points.mean(dim=0)
+    _, _, vh = torch.linalg.svd((points - c).double(), full_matrices=False)
+    n = vh[-1].to(points.dtype)
+    d = -(n * c).sum()
+    if d < 0:
+        n, d = -n, -d
+    return torch.cat([n, d.reshape(1)])
+
+
+def _warn(msg: str) -> None:
+    print(f"warning: {msg}", file=sys.stderr)
+
+
+def _subset_generator(generator: torch.Generator | None, device: torch.device) -> torch.Generator:
+    seed = 0 if generator is None else int(generator.initial_seed())
+    gen_device = generator.device if generator is not None else device
+    return torch.Generator(device=gen_device).manual_seed((seed * 31 + 7) % 2**63)
+
+
+def guidance_problem(
+    *,
+    points: Tensor,
+    point_labels: Tensor | None,
+    completion: Tensor | None,
+    table_plane: Tensor | None,
+    model_plane: Tensor | None,
+    hand: Any,
+    config: GuidanceConfig,
+    generator: torch.Generator | None = None,
+) -> GuidanceProblem:
+    """What the energy sees (module docstring).
+
+    points: (B, N, 3) the scene clouds, camera frame; point_labels: (B, N) 1 object / 0 table, or
+    None; completion: (B, Nf, 3) completed object points, or None; table_plane: (B, 4) given
+    plane or None; model_plane: (B, 4) the model's regressed plane or None; hand: the hand layer.
+    """
+    B, N, _ = points.shape
+    device = points.device
+    points = points.detach().float()
+    planes = torch.zeros(B, 4, device=device)
+    active = torch.ones(B, dtype=torch.bool, device=device)
+    objects: list[Tensor] = []
+    observed: list[int] = []  # per scene: the first this many object points were seen
+    for b in range(B):  # scenes differ in their numbers of object and table points
+        if table_plane is not None:
+            plane = table_plane[b].float()
+        elif (
+            point_labels is not None
+            and int((point_labels[b] == 0).sum()) >= config.min_object_points
+        ):
+            plane = fit_plane(points[b][point_labels[b] == 0])
+        elif model_plane is not None:
+            plane = model_plane[b].float()
+        else:
+            plane = None
+        if plane is None:
+            _warn(f"scene {b}: no table plane (no labels, none given, none regressed); not guided")
+            active[b] = False
+            objects.append(points[b, :3])
+            observed.append(3)
+            continue
+        plane = torch.cat(
+            [
+                plane[:3] / plane[:3].norm().clamp_min(1e-12),
+                plane[3:] / plane[:3].norm().clamp_min(1e-12),
+            ]
+        )
+        planes[b] = plane
+        if point_labels is not None:
+            obj = points[b][point_labels[b] == 1]
+        else:
+            obj = points[b][points[b] @ plane[:3] + plane[3] > config.object_height]
+        if len(obj) < config.min_object_points:
+            _warn(
+                f"scene {b}: {len(obj)} object points (< {config.min_object_points}); "
+                "sampled without guidance"
+            )
+            active[b] = False
+            objects.append(points[b, :3] if len(obj) < 3 else obj)
+            observed.append(len(objects[-1]))
+            continue
+        observed.append(len(obj))
+        if completion is not None:
+            comp = completion[b].detach().float()
+            obj = torch.cat([obj, comp[comp @ plane[:3] + plane[3] > 0]])
+        objects.append(obj)
+    M = min(config.surface_points, max(len(o) for o in objects))
+    gen = _subset_generator(generator, device)
+    picked, seen = [], []
+    for o, n_seen in zip(objects, observed, strict=True):
+        n = len(o)
+        if n >= M:
+            idx = torch.randperm(n, generator=gen, device=gen.device)[:M]
+        else:
+            extra = torch.randint(n, (M - n,), generator=gen, device=gen.device)
+            idx = torch.cat([torch.arange(n, device=gen.device), extra])
+        idx = idx.to(device)
+        picked.append(o[idx])
+        seen.append(idx < n_seen)
+    w = config.weights
+    surface = object_surface(
+        torch.stack(picked),
+        k=config.normal_neighbours,
+        max_points=None,
+        generator=None,
+        observed=torch.stack(seen),
+        grid_padding=max(w.max_depth, w.pull_radius) + 0.01,
+        grid_size=config.grid_size,
+    )
+    ids = None
+    if config.vertex_samples > 0:
+        ids = energy_vertex_ids(hand, num_samples=config.vertex_samples).to(device)
+    return GuidanceProblem(
+        surface=surface,
+        plane=planes,
+        active=active,
+        hand=hand,
+        weights=config.weights,
+        vertex_ids=ids,
+    )
+
+
+_VERTEX_IDS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()  # hand -> {n: ids}
+
+
+def energy_vertex_ids(hand: Any, *, num_samples: int) -> Tensor:
+    """(V',) sorted vertex ids the guidance energy scores: a farthest-point subsample of the
+    rest hand (``num_samples``, deterministic) ∪ the pulled contact vertices (palm and
+    fingertip zones), about half of what scoring every contact zone costs."""
+    cache = _VERTEX_IDS.setdefault(hand, {})
+    if num_samples not in cache:
+        with torch.no_grad():
+            zero = torch.zeros(1, HAND_DIM, device=hand.device, dtype=hand.dtype)
+            rest = hand.forward_vector(zero).vertices
+            fps = farthest_point_sample(rest, min(num_samples, rest.shape[1]))[0]
+        cache[num_samples] = torch.unique(torch.cat([fps, pull_vertex_ids(hand).to(fps.device)]))
+    return cache[num_samples]
+
+
+def problem_energy(H: Tensor, *, problem: GuidanceProblem) -> Tensor:
+    """H: (B, K, 61) camera-frame hands -> (B, K) total energy (0 for inactive scenes)."""
+    hand = problem.hand
+    dtype = getattr(hand, "dtype", H.dtype)
+    terms = grasp_energy(
+        H.to(dtype),
+        hand=hand,
+        surface=problem.surface,
+        plane=problem.plane.to(dtype),
+        weights=problem.weights,
+        vertex_ids=problem.vertex_ids,
+    )
+    total = terms.total.to(H.dtype)
+    return torch.where(problem.active[:, None], total, torch.zeros_like(total))
+
+
+def guided_x0(
+    x0: Tensor,
+    *,
+    to_camera: Callable[[Tensor], Tensor],
+    problem: GuidanceProblem,
+    config: GuidanceConfig,
+    clip: float | None = None,
+) -> Tensor:
+    """One guidance step on a denoiser's prediction.
+
+    x0: (B·K, 61) normalised Ĥ_0 (grasp-major within a scene, as the sampler's rows);
+    to_camera: normalised (B·K, 61) -> camera-frame (B, K, 61), differentiable; clip: the
+    solver's clamp of Ĥ_0 (applied first, as the solver would). Returns (B·K, 61): Ĥ_0 moved by
+    −scale · g/‖g‖ per grasp (g the energy gradient), each component clipped to ±config.clip;
+    a grasp whose gradient is zero or not finite does not move.
+    """
+    x = x0.detach()
+    if clip is not None:
+        x = x.clamp(-clip, clip)
+    with torch.enable_grad():
+        u = x.clone().requires_grad_(True)
+        energy = problem_energy(to_camera(u), problem=problem)
+        (g,) = torch.autograd.grad(energy.sum(), u)
+    ok = torch.isfinite(g).all(dim=-1, keepdim=True)
+    g = torch.where(ok, g, torch.zeros_like(g))
+    norm = g.norm(dim=-1, keepdim=True)
+    step = torch.where(norm > 0, -config.scale * g / norm.clamp_min(1e-20), torch.zeros_like(g))
+    return x + step.clamp(-config.clip, config.clip)
+
+
+@dataclasses.dataclass
+class RefineResult:
+    """hand: (B, K, 61) refined grasps; nonfinite: (B, K) bool; energy_before / energy_after:
+    (B, K) energy of the input and of the returned grasps; steps: Adam steps run."""
+
+    hand: Tensor
+    nonfinite: Tensor
+    energy_before: Tensor
+    energy_after: Tensor
+    steps: int
+
+
+def refine(
+    H: Tensor,
+    *,
+    problem: GuidanceProblem,
+    config: GuidanceConfig,
+    normalizer: Any = None,
+) -> RefineResult:
+    """Test-time refinement: ``config.refine_steps`` Adam steps on energy + prior.
+
+    H: (B, K, 61) camera-frame grasps (what the model drew). The variable is the normalised
+    61-vector u (``normalizer``, default ``HandNormalizer()``), the objective per grasp
+    E(H(u)) + prior_weight · ‖u − u_drawn‖². The returned grasp is the iterate of lowest
+    objective (the drawn one when nothing improved), clamped to the joint limits when
+    ``clamp_joint_limits``. Non-finite energy or gradient: that grasp keeps its last finite
+    sample, stops moving, and is flagged in ``nonfinite``; no NaN is ever returned. A grasp
+    that does not move is returned bit for bit.
+    """
+    if normalizer is None:
+        from s2hgrasp.diffusion.normalization import HandNormalizer
+
+        normalizer = HandNormalizer()
+    H = H.detach()
+    B, K, _ = H.shape
+    w = config.prior_weight
+    u0 = normalizer.normalize(H)
+    u = u0.clone().requires_grad_(True)
+    opt = torch.optim.Adam([u], lr=config.refine_lr)
+    # Cosine decay to a tenth: large early moves out of the object, small late ones settle.
+    n = max(1, config.refine_steps)
+    sched = torch.optim.lr_scheduler.LambdaLR(
+        opt, lambda s: 0.1 + 0.9 * 0.5 * (1 + math.cos(math.pi * min(s, n) / n))
+    )
+    # β (the hand's shape) stays as drawn: Adam moves every free coordinate by about the
+    # learning rate, and a shape drifting on a near-zero gradient only adds noise.
+    free = torch.ones(HAND_DIM, dtype=H.dtype, device=H.device)
+    free[BETAS] = 0.0
+    last = u0.clone()
+    best = u0.clone()
+    best_obj = torch.full((B, K), float("inf"), device=H.device, dtype=H.dtype)
+    frozen = torch.zeros(B, K, dtype=torch.bool, device=H.device)
+    before = None
+    with torch.enable_grad():
+        for _ in range(config.refine_steps):
+            energy = problem_energy(normalizer.denormalize(u), problem=problem)
+            obj = energy + w * (u - u0).square().sum(-1)
+            (g,) = torch.autograd.grad(obj.sum(), u)
+            if before is None:
+                before = energy.detach().clone()
+            ok = torch.isfinite(obj) & torch.isfinite(g).all(-1) & ~frozen
+            frozen |= ~ok
+            with torch.no_grad():
+                last = torch.where(ok[..., None], u, last)
+                better = ok & (obj < best_obj)
+                best = torch.where(better[..., None], u, best)
+                best_obj = torch.where(better, obj.detach(), best_obj)
+            u.grad = torch.where(ok[..., None], g, torch.zeros_like(g)) * free
+            opt.step()
+            sched.step()
+            with torch.no_grad():
+                u.copy_(torch.where(frozen[..., None], last, u))
+        with torch.no_grad():  # the iterate after the last step
+            energy = problem_energy(normalizer.denormalize(u), problem=problem)
+            obj = energy + w * (u - u0).square().sum(-1)
+            ok = torch.isfinite(obj) & torch.isfinite(u).all(-1) & ~frozen
+            better = ok & (obj < best_obj)
+            best = torch.where(better[..., None], u, best)
+    nonfinite = frozen
+    with torch.no_grad():
+        moved = (best != u0).any(-1)
+        out = torch.where(moved[..., None], normalizer.denormalize(best), H)
+        if config.clamp_joint_limits:
+            pose = out[..., HAND_POSE].reshape(B * K, 45)
+            limits = problem.hand.joint_limits
+            clamped = limits.clamp(pose.to(limits.lower.dtype)).to(out.dtype).view(B, K, 45)
+            out = torch.cat([out[..., : HAND_POSE.start], clamped, out[..., HAND_POSE.stop :]], -1)
+            out = torch.where(moved[..., None], out, H)
+        after = problem_energy(out, problem=problem)
+        bad = ~torch.isfinite(out).all(-1) | ~torch.isfinite(after)
+        if bool(bad.any()):
+            fallback = normalizer.denormalize(last)
+            out = torch.where(bad[..., None], fallback, out)
+            out = torch.where(torch.isfinite(out).all(-1, keepdim=True), out, H)
+            nonfinite = nonfinite | bad
+            after = problem_energy(out, problem=problem)
+        if before is None:
+            before = problem_energy(H, problem=problem)
+    assert out.shape == (B, K, HAND_DIM)
+    return RefineResult(
+        hand=out,
+        nonfinite=nonfinite,
+        energy_before=before,
+        energy_after=after,
+        steps=config.refine_steps,
+    )

@@ -1,0 +1,436 @@
+"""One sampling path for every grasp generator: evaluation, capture and the models' ``sample``.
+
+The pieces:
+
+- :class:`GraspGenerator`, the protocol every generating network implements (``S2HGraspNet``,
+  ``GraspCVAE``, ``TwoStageNet``; PCN, which only completes clouds, does not): ``hand`` (its hand
+  layer), ``input_contract`` (what clouds it takes) and ``sample(points, num_grasps=, generator=,
+  point_labels=) -> GraspSamples``. :func:`is_grasp_generator` is the one test of it.
+- :class:`GraspSamples`, what every generator returns (camera frame, metres).
+- :class:`SamplingConfig`, the one place for sampling defaults: the solver (``"ddim"`` or
+  ``"dpmsolver++"``), the steps and η (None: the checkpoint's) and the physics guidance
+  (:class:`s2hgrasp.guidance.config.GuidanceConfig`).
+- :func:`sample_grasps`, the one sampling function. For a diffusion model (one with the pieces
+  of :class:`DiffusionGraspModel`: encode once, one denoising call, the map back to the camera
+  frame) the loop lives here, outside the scheduler and the model (the diffusers habit): each
+  step the denoiser predicts the normalised Ĥ_0, guidance may correct it
+  (:func:`s2hgrasp.guidance.guided.guided_x0`), and the scheduler steps with it. A one-pass
+  generator (GraspCVAE) is called through its ``sample``; a two-stage pipeline completes the
+  cloud with its PCN and samples its second stage on the completed cloud. Refinement
+  (``mode="refined"``) then runs a few Adam steps on the physics energy of the drawn hands.
+
+With ``guidance.mode == "none"`` the result is, seed for seed, the plain DDIM sampler's
+(a test keeps the earlier loop as its reference).
+
+What the energy sees is what the network sees, never the true mesh or the annotated grasp:
+``s2hgrasp.guidance.guided.guidance_problem`` documents the object points and the table plane.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any, Literal, Protocol, runtime_checkable
+
+import torch
+from torch import nn
+
+from s2hgrasp.guidance.config import GuidanceConfig
+from s2hgrasp.hand.params import HAND_DIM
+
+__all__ = [
+    "DiffusionContext",
+    "DiffusionGraspModel",
+    "DiffusionSampling",
+    "GraspGenerator",
+    "GraspSamples",
+    "GuidanceReport",
+    "InputContract",
+    "SamplerKind",
+    "SamplingConfig",
+    "generator_refusal",
+    "is_grasp_generator",
+    "make_step_sampler",
+    "sample_grasps",
+]
+
+SamplerKind = Literal["ddim", "dpmsolver++"]
+SAMPLERS: tuple[str, ...] = ("ddim", "dpmsolver++")
+
+
+@dataclasses.dataclass
+class SamplingConfig:
+    """How grasps are drawn: the one place for sampling defaults (YAML-configurable).
+
+    sampler: the diffusion solver ("ddim" or "dpmsolver++"; unused by one-pass generators);
+    steps: solver steps (None: the checkpoint's ``diffusion.sample_steps``); eta: DDIM η
+    (None: the checkpoint's); guidance: physics guidance and refinement.
+    """
+
+    sampler: SamplerKind = "ddim"
+    steps: int | None = None
+    eta: float | None = None
+    guidance: GuidanceConfig = dataclasses.field(default_factory=GuidanceConfig)
+
+    def validate(self) -> None:
+        if self.sampler not in SAMPLERS:
+            raise ValueError(f"sampler must be one of {', '.join(SAMPLERS)}, got {self.sampler!r}")
+        if self.steps is not None and self.steps < 1:
+            raise ValueError(f"steps must be at least 1, got {self.steps}")
+        if self.eta is not None and self.eta < 0:
+            raise ValueError(f"eta must be >= 0, got {self.eta}")
+        self.guidance.validate()
+
+
+@dataclasses.dataclass
+class GuidanceReport:
+    """What guidance did to a batch (B scenes, K grasps each).
+
+    mode: the mode applied ("none", "guided" or "refined"; a one-pass generator asked for
+    "guided" reports "none"); guided: (B,) bool, scenes the energy saw (False: too few object
+    points, sampled without guidance); refine_steps: Adam steps run (0 without refinement);
+    nonfinite: (B, K) bool, grasps whose energy or gradient became non-finite during refinement
+    (the last finite sample was kept); energy_before / energy_after: (B, K) total energy of the
+    drawn grasp before refinement and of the returned one (equal without refinement).
+    """
+
+    mode: str
+    guided: torch.Tensor
+    refine_steps: int
+    nonfinite: torch.Tensor
+    energy_before: torch.Tensor
+    energy_after: torch.Tensor
+
+
+@dataclasses.dataclass
+class GraspSamples:
+    """What every grasp generator returns, in the caller's (camera) frame, metres.
+
+    hand: (B, K, 61) grasps; table_plane: (B, 4) regressed plane n·x + d = 0, or None (a model
+    without a plane head); completion: (B, Nf, 3) the completed object points the grasps were
+    generated on (S2HGrasp's GSP, a two-stage pipeline's PCN), or None; category_logits:
+    (B, num_categories), or None; guidance: what guidance did (None when it was off).
+    """
+
+    hand: torch.Tensor
+    table_plane: torch.Tensor | None = None
+    completion: torch.Tensor | None = None
+    category_logits: torch.Tensor | None = None
+    guidance: GuidanceReport | None = None
+
+
+@dataclasses.dataclass(frozen=True)
+class InputContract:
+    """The clouds a generator takes. num_points: points per cloud it was trained on (None: not
+    fixed by the network; the dataset's is 2000); needs_point_labels: whether ``sample`` needs
+    the (B, N) object/table labels (a two-stage pipeline whose PCN encodes the object only)."""
+
+    num_points: int | None = None
+    needs_point_labels: bool = False
+
+
+@runtime_checkable
+class GraspGenerator(Protocol):
+    """A network that generates grasps (S2HGrasp, GraspCVAE, a two-stage pipeline)."""
+
+    hand: nn.Module
+
+    @property
+    def input_contract(self) -> InputContract: ...
+
+    def sample(
+        self,
+        points: torch.Tensor,
+        *,
+        num_grasps: int = 1,
+        generator: torch.Generator | None = None,
+        point_labels: torch.Tensor | None = None,
+    ) -> GraspSamples: ...
+
+
+def is_grasp_generator(model: Any) -> bool:
+    """Whether ``model`` generates grasps (implements :class:`GraspGenerator`); False for PCN."""
+    return isinstance(model, GraspGenerator)
+
+
+def generator_refusal(model: nn.Module, cfg: Any = None) -> str | None:
+    """Why the model of a checkpoint cannot sample grasps, or None when it can: a phrase that
+    completes "checkpoint X is ...".
+
+    cfg: the checkpoint's training config (``arch``, ``stage``): a ``gsp_pretrain`` run trained
+    only the encoder and the completion head, so its denoiser is untrained.
+    """
+    if not is_grasp_generator(model):
+        arch = getattr(cfg, "arch", None) or type(model).__name__
+        return f"a point-cloud completion network ({arch}); it does not generate grasps"
+    if getattr(cfg, "stage", "full") == "gsp_pretrain":
+        return (
+            "a GSP pre-training run (stage gsp_pretrain: only its encoder and completion head "
+            "are trained, its denoiser is not); it does not generate grasps"
+        )
+    return None
+
+
+# ---------------------------------------------------------------------------- diffusion pieces
+
+
+@dataclasses.dataclass
+class DiffusionSampling:
+    """A diffusion model's schedule and sampling defaults (from its checkpoint's config).
+
+    schedule: ``NoiseSchedule``; steps / eta: default solver steps and η; clip_x0: the clamp of
+    the normalised Ĥ_0 (None: none); normalizer: ``HandNormalizer`` of the 61-vector.
+    """
+
+    schedule: Any
+    steps: int
+    eta: float
+    clip_x0: float | None
+    normalizer: Any
+
+
+@dataclasses.dataclass
+class DiffusionContext:
+    """One batch's scene, encoded once: B scenes × K grasps.
+
+    centroid: (B, 3) re-centring offset; memory: the denoiser's scene memory (B scenes,
+    shared by each scene's K grasps, whose rows are scene-major); table_plane: (B, 4) camera
+    frame or None; completion: (B, Nf, 3) camera frame or None; category_logits: (B, C) or
+    None.
+    """
+
+    num_scenes: int
+    num_grasps: int
+    centroid: torch.Tensor
+    memory: Any
+    table_plane: torch.Tensor | None
+    completion: torch.Tensor | None
+    category_logits: torch.Tensor | None
+
+
+@runtime_checkable
+class DiffusionGraspModel(Protocol):
+    """The pieces :func:`sample_grasps` needs from a diffusion generator (``S2HGraspNet``)."""
+
+    @property
+    def diffusion_sampling(self) -> DiffusionSampling: ...
+
+    def sampling_context(self, points: torch.Tensor, *, num_grasps: int) -> DiffusionContext: ...
+
+    def denoise(self, x: torch.Tensor, t: int, context: DiffusionContext) -> torch.Tensor: ...
+
+    def camera_hands(self, x: torch.Tensor, context: DiffusionContext) -> torch.Tensor: ...
+
+
+def make_step_sampler(kind: str, schedule: Any, *, clip_sample: float | None) -> Any:
+    """The solver of ``kind`` over ``schedule`` (``set_timesteps``, ``timesteps``, ``step``)."""
+    from s2hgrasp.diffusion.solvers import make_sampler
+
+    if kind not in SAMPLERS:
+        raise ValueError(f"sampler must be one of {', '.join(SAMPLERS)}, got {kind!r}")
+    return make_sampler(kind, schedule, clip_sample=clip_sample)  # type: ignore[arg-type]
+
+
+def _is_two_stage(model: Any) -> bool:
+    return hasattr(model, "completed_cloud") and isinstance(
+        getattr(model, "generator", None), nn.Module
+    )
+
+
+# ---------------------------------------------------------------------------- the one path
+
+
+def sample_grasps(
+    model: nn.Module,
+    points: torch.Tensor,
+    *,
+    num_grasps: int,
+    config: SamplingConfig,
+    generator: torch.Generator | None = None,
+    point_labels: torch.Tensor | None = None,
+    table_plane: torch.Tensor | None = None,
+) -> GraspSamples:
+    """K grasps per scene from any :class:`GraspGenerator`, with optional physics guidance.
+
+    points: (B, N, 3) float scene clouds (object + table), camera frame, metres.
+    num_grasps: K. config: solver, steps, η and guidance. generator: seeds the start noise (or
+    the CVAE latents), η > 0 noise and the energy's point subsampling; the same seed gives the
+    same grasps. point_labels: (B, N) 1 object / 0 table, or None (guidance then takes the
+    points more than ``guidance.object_height`` above the table plane as the object).
+    table_plane: (B, 4) n·x + d = 0, n up (e.g. a capture's RANSAC plane), or None (guidance
+    fits one to the labelled table points, else takes the model's regressed plane).
+    Runs in eval mode (restored afterwards). Returns ``GraspSamples`` (B, K, 61).
+    """
+    if num_grasps < 1:
+        raise ValueError(f"num_grasps must be >= 1, got {num_grasps}")
+    if points.dim() != 3 or points.shape[-1] != 3:
+        raise ValueError(f"points must be (B, N, 3), got {tuple(points.shape)}")
+    if point_labels is not None and point_labels.shape != points.shape[:2]:
+        raise ValueError(
+            f"point_labels must be {tuple(points.shape[:2])}, got {tuple(point_labels.shape)}"
+        )
+    if table_plane is not None and table_plane.shape != (points.shape[0], 4):
+        raise ValueError(
+            f"table_plane must be ({points.shape[0]}, 4), got {tuple(table_plane.shape)}"
+        )
+    config.validate()
+    was_training = model.training
+    model.eval()
+    try:
+        points = points.float()
+        if _is_two_stage(model):
+            with torch.no_grad():
+                cloud, _, completion = model.completed_cloud(points, point_labels)
+            out = _sample(
+                model.generator,
+                net_points=cloud,
+                scene_points=points,
+                point_labels=point_labels,
+                extra_object_points=completion,
+                table_plane=table_plane,
+                num_grasps=num_grasps,
+                config=config,
+                generator=generator,
+            )
+            return dataclasses.replace(out, completion=completion)
+        return _sample(
+            model,
+            net_points=points,
+            scene_points=points,
+            point_labels=point_labels,
+            extra_object_points=None,
+            table_plane=table_plane,
+            num_grasps=num_grasps,
+            config=config,
+            generator=generator,
+        )
+    finally:
+        model.train(was_training)
+
+
+def _sample(
+    model: nn.Module,
+    *,
+    net_points: torch.Tensor,
+    scene_points: torch.Tensor,
+    point_labels: torch.Tensor | None,
+    extra_object_points: torch.Tensor | None,
+    table_plane: torch.Tensor | None,
+    num_grasps: int,
+    config: SamplingConfig,
+    generator: torch.Generator | None,
+) -> GraspSamples:
+    """One network's sampling. net_points: what the network sees (B, N', 3); scene_points,
+    point_labels, extra_object_points: what the energy's object and table come from."""
+    g = config.guidance
+    B, K = net_points.shape[0], num_grasps
+    diffusion = isinstance(model, DiffusionGraspModel)
+    mode = g.mode
+    if mode == "guided" and not diffusion:
+        print(
+            f"note: {type(model).__name__} draws grasps in one pass (no diffusion steps to "
+            "guide); guidance 'guided' samples as 'none' (use 'refined' to refine them)"
+        )
+        mode = "none"
+    problem = None
+    hand = model.hand
+    if diffusion:
+        d = model.diffusion_sampling
+        with torch.no_grad():
+            ctx = model.sampling_context(net_points, num_grasps=K)
+        model_plane, model_completion = ctx.table_plane, ctx.completion
+        normalizer = d.normalizer
+    else:
+        with torch.no_grad():
+            out = model.sample(net_points, num_grasps=K, generator=generator)
+        model_plane, model_completion = out.table_plane, out.completion
+        normalizer = getattr(model, "normalizer", None)
+    if mode != "none":
+        from s2hgrasp.guidance.guided import guidance_problem
+
+        completions = [c for c in (model_completion, extra_object_points) if c is not None]
+        problem = guidance_problem(
+            points=scene_points,
+            point_labels=point_labels,
+            completion=torch.cat(completions, dim=1) if completions else None,
+            table_plane=table_plane,
+            model_plane=model_plane,
+            hand=hand,
+            config=g,
+            generator=generator,
+        )
+        if not bool(problem.active.any()):
+            problem = None
+    if diffusion:
+        steps = d.steps if config.steps is None else int(config.steps)
+        eta = d.eta if config.eta is None else float(config.eta)
+        sampler = make_step_sampler(config.sampler, d.schedule, clip_sample=d.clip_x0)
+        sampler.set_timesteps(steps)
+        device = net_points.device
+        gen_device = generator.device if generator is not None else device
+        x = torch.randn(B * K, HAND_DIM, generator=generator, device=gen_device).to(device)
+        timesteps = [int(t) for t in sampler.timesteps.tolist()]
+        first_guided = len(timesteps) - (g.last_steps or len(timesteps))
+        for i, t in enumerate(timesteps):
+            with torch.no_grad():
+                x0 = model.denoise(x, t, ctx)
+            if problem is not None and i >= first_guided:
+                from s2hgrasp.guidance.guided import guided_x0
+
+                x0 = guided_x0(
+                    x0,
+                    to_camera=lambda u: model.camera_hands(u, ctx),
+                    problem=problem,
+                    config=g,
+                    clip=d.clip_x0,
+                )
+            with torch.no_grad():
+                x = sampler.step(
+                    model_output=x0, timestep=t, sample=x, eta=eta, generator=generator
+                ).prev_sample
+        with torch.no_grad():
+            H = model.camera_hands(x, ctx)
+        out = GraspSamples(
+            hand=H,
+            table_plane=ctx.table_plane,
+            completion=ctx.completion,
+            category_logits=ctx.category_logits,
+        )
+    if problem is None:
+        if mode != "none" and g.mode != "none":
+            return dataclasses.replace(
+                out, guidance=_empty_report(mode="none", B=B, K=K, like=out.hand)
+            )
+        return out
+    from s2hgrasp.guidance.guided import problem_energy, refine
+
+    H = out.hand
+    with torch.no_grad():
+        before = problem_energy(H, problem=problem)
+    steps_run = 0
+    nonfinite = torch.zeros(B, K, dtype=torch.bool, device=H.device)
+    after = before
+    if mode == "refined" and g.refine_steps > 0:
+        res = refine(H, problem=problem, config=g, normalizer=normalizer)
+        H, nonfinite, after, steps_run = res.hand, res.nonfinite, res.energy_after, res.steps
+        before = res.energy_before
+    report = GuidanceReport(
+        mode=mode,
+        guided=problem.active.clone(),
+        refine_steps=steps_run,
+        nonfinite=nonfinite,
+        energy_before=before.detach(),
+        energy_after=after.detach(),
+    )
+    return dataclasses.replace(out, hand=H.detach(), guidance=report)
+
+
+def _empty_report(*, mode: str, B: int, K: int, like: torch.Tensor) -> GuidanceReport:
+    nan = torch.full((B, K), float("nan"), device=like.device)
+    return GuidanceReport(
+        mode=mode,
+        guided=torch.zeros(B, dtype=torch.bool, device=like.device),
+        refine_steps=0,
+        nonfinite=torch.zeros(B, K, dtype=torch.bool, device=like.device),
+        energy_before=nan,
+        energy_after=nan.clone(),
+    )

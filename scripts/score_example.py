@@ -1,0 +1,190 @@
+"""Score sampled grasps on the example capture against its true mesh, per guidance mode.
+
+    python scripts/score_example.py [--checkpoint CKPT] [--num 16] [--modes none,guided,refined]
+        [--procedural 0] [--seed 0] [--threads 2] [key=value ...]
+
+The example capture (``data/examples/duck_on_table.ply``) is pybullet's duck ray-cast by
+``s2hgrasp.capture.example``; its mesh and camera are rebuilt here from the same code and
+defaults, so the true object is known. ``--procedural N`` adds N procedural objects (seeds far
+from any dataset's) rendered by the same camera and sensor model, upright on the table. Each
+scene goes through ``scripts/sample.py``'s own path (``prepare_scene``, then
+``generate_grasps`` with the capture's labels and RANSAC plane) and its grasps are scored with
+``s2hgrasp.metrics`` against the true mesh: penetration depth (cm), GraspTTA penetration volume
+(cm³), table penetration, contact (a vertex within 5 mm), and fingertips within 5 mm (distal
+phalanx zones). ``key=value`` overrides reach ``SamplingConfig`` (``guidance.scale=0.03``);
+use them to tune guidance on these scenes, never on a benchmark test split.
+"""
+
+from __future__ import annotations
+
+import argparse
+import inspect
+import math
+import sys
+import time
+from types import SimpleNamespace
+
+import numpy as np
+
+PROCEDURAL = ("box", "can", "mug", "bottle", "apple", "cup", "mouse", "banana")
+PROCEDURAL_SEED = 90_001  # far from the dataset builder's object seeds
+
+
+def _render(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The example capture's camera and sensor on a mesh standing on z = 0: (camera-frame
+    cloud (N, 3), world -> camera extrinsic (4, 4))."""
+    from s2hgrasp.capture.example import make_example_capture
+    from s2hgrasp.capture.io import depth_to_points
+    from s2hgrasp.scenes.cameras import CameraIntrinsics, look_at
+    from s2hgrasp.scenes.raycast import SceneRaycaster
+
+    p = {k: v.default for k, v in inspect.signature(make_example_capture).parameters.items()}
+    caster = SceneRaycaster(object_vertices=vertices, object_faces=faces, nthreads=1)
+    intr = CameraIntrinsics.from_fov(width=p["width"], height=p["height"], hfov_deg=p["hfov_deg"])
+    phi = math.radians(p["azimuth_deg"])
+    target = 0.5 * (vertices.min(axis=0) + vertices.max(axis=0))
+    d = p["distance"]
+    eye = np.array([target[0] + d * math.cos(phi), target[1] + d * math.sin(phi), 0.0])
+    eye[2] = p["camera_height"]
+    extrinsic = look_at(eye=eye, target=target)
+    render = caster.render(
+        intrinsics=intr,
+        extrinsic=extrinsic,
+        depth_noise_std=p["depth_noise_std"],
+        rng=np.random.default_rng(p["seed"]),
+    )
+    depth_mm = np.where(np.isfinite(render.depth), np.round(render.depth * 1000.0), 0.0)
+    depth_mm = np.clip(depth_mm, 0, 65535).astype(np.uint16)
+    depth_m = (depth_mm.astype(np.float64) * 1e-3).astype(np.float32)
+    depth_m[depth_mm == 0] = np.nan
+    return depth_to_points(depth=depth_m, intrinsics=intr), extrinsic
+
+
+def _scenes(procedural: int) -> list[tuple[str, np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
+    """(name, cloud, mesh vertices (world), faces, extrinsic) of the duck and N objects."""
+    from s2hgrasp.capture.example import duck_mesh
+    from s2hgrasp.capture.io import read_capture
+    from s2hgrasp.objects import make_object
+
+    v, f = duck_mesh()
+    cloud, extrinsic = _render(v, f)
+    shipped = read_capture("data/examples/duck_on_table.ply").points
+    if shipped.shape != cloud.shape or not np.allclose(shipped, cloud, atol=1e-6):
+        raise RuntimeError("the duck example no longer matches its generator")
+    out = [("duck", cloud, v, f, extrinsic)]
+    for i in range(procedural):
+        obj = make_object(PROCEDURAL[i % len(PROCEDURAL)], PROCEDURAL_SEED + i)
+        v = np.asarray(obj.vertices, dtype=np.float64)
+        v = v - np.array([0.0, 0.0, v[:, 2].min()])
+        cloud, extrinsic = _render(v, np.asarray(obj.faces))
+        out.append((obj.object_id, cloud, v, np.asarray(obj.faces), extrinsic))
+    return out
+
+
+def _tip_labels(hand) -> np.ndarray:
+    """(V,) int: finger 0..4 for the distal-phalanx zone vertices, −1 elsewhere."""
+    labels = np.full(hand.num_vertices, -1, dtype=np.int64)
+    for i, name in enumerate(("thumb_3", "index_3", "middle_3", "ring_3", "pinky_3")):
+        labels[hand.contact_zones[name].cpu().numpy()] = i
+    return labels
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--checkpoint", help="checkpoint (default: the shipped small model)")
+    p.add_argument("--num", type=int, default=16, help="grasps per scene")
+    p.add_argument("--modes", default="none,guided,refined", help="guidance modes to compare")
+    p.add_argument("--procedural", type=int, default=0, help="procedural objects to add")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--threads", type=int, default=2, help="torch threads (timing)")
+    p.add_argument("overrides", nargs="*", help="key=value overrides of SamplingConfig")
+    args = p.parse_args(argv)
+    import dataclasses
+
+    import torch
+
+    from s2hgrasp.capture.pipeline import load_sampling_model
+    from s2hgrasp.capture.preprocess import PreprocessConfig, prepare_scene
+    from s2hgrasp.config import load_config
+    from s2hgrasp.data.builder import table_plane_in_camera
+    from s2hgrasp.inference import generate_grasps
+    from s2hgrasp.metrics import score_grasps
+    from s2hgrasp.pretrained import SHIPPED_CHECKPOINT
+    from s2hgrasp.sampling import SamplingConfig
+
+    torch.set_num_threads(args.threads)
+    base = load_config(SamplingConfig, None, tuple(args.overrides))
+    model = load_sampling_model(args.checkpoint or SHIPPED_CHECKPOINT, device="cpu")
+    tips = _tip_labels(model.hand)
+    faces = model.hand.faces.cpu().numpy()
+    scenes = []
+    for name, cloud, v, f, extrinsic in _scenes(args.procedural):
+        scene = prepare_scene(cloud, units="m", config=PreprocessConfig())
+        mesh = SimpleNamespace(vertices=v, faces=f)
+        scenes.append((name, scene, mesh, extrinsic, table_plane_in_camera(extrinsic)))
+    header = (
+        f"{'mode':8s} {'scene':14s} {'wall s':>7s} {'depth cm':>8s} {'vol cm3':>8s} "
+        f"{'table ok%':>9s} {'contact%':>8s} {'3tips%':>7s} {'dist mm':>8s} {'clear mm':>8s}"
+    )
+    print(header)
+    for mode in args.modes.split(","):
+        config = dataclasses.replace(
+            base, guidance=dataclasses.replace(base.guidance, mode=mode.strip())
+        )
+        rows = []
+        for name, scene, mesh, extrinsic, plane in scenes:
+            t0 = time.perf_counter()
+            g = generate_grasps(
+                scene.points,
+                model,
+                num=args.num,
+                config=config,
+                seed=args.seed,
+                point_labels=scene.labels,
+                table_plane=scene.table_plane,
+            )
+            wall = time.perf_counter() - t0
+            m = score_grasps(
+                hand_vertices=g.vertices.astype(np.float64),
+                hand_faces=faces,
+                objects=[mesh] * len(g.hand),
+                plane=plane,
+                vertex_finger=tips,
+                object_poses=np.stack([extrinsic] * len(g.hand)),
+                metrics=("penetration_depth", "penetration_volume", "contact", "table_penetration"),
+                workers=0,
+                progress=False,
+            )
+            from scipy.spatial import cKDTree
+
+            tree = cKDTree(scene.object_cloud.astype(np.float64))
+            dist = [tree.query(v.astype(np.float64))[0].min() for v in g.vertices]
+            clear = [scene.heights(v).min() for v in g.vertices]
+            row = (
+                wall,
+                np.mean([x.penetration_depth_cm for x in m]),
+                np.mean([x.penetration_volume_cm3 for x in m]),
+                100 * np.mean([x.table_penetration_cm <= 0.5 for x in m]),
+                100 * np.mean([bool(x.contact) for x in m]),
+                100 * np.mean([x.fingers_in_contact >= 3 for x in m]),
+                1000 * np.mean(dist),
+                1000 * np.mean(clear),
+            )
+            rows.append(row)
+            print(
+                f"{mode:8s} {name:14s} {row[0]:7.2f} {row[1]:8.3f} {row[2]:8.3f} {row[3]:9.1f} "
+                f"{row[4]:8.1f} {row[5]:7.1f} {row[6]:8.2f} {row[7]:8.2f}",
+                flush=True,
+            )
+        if len(rows) > 1:
+            r = np.mean(rows, axis=0)
+            print(
+                f"{mode:8s} {'mean':14s} {r[0]:7.2f} {r[1]:8.3f} {r[2]:8.3f} {r[3]:9.1f} "
+                f"{r[4]:8.1f} {r[5]:7.1f} {r[6]:8.2f} {r[7]:8.2f}",
+                flush=True,
+            )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
