@@ -83,10 +83,9 @@ def _scenes(procedural: int) -> list[tuple[str, np.ndarray, np.ndarray, np.ndarr
 
 def _tip_labels(hand) -> np.ndarray:
     """(V,) int: finger 0..4 for the distal-phalanx zone vertices, −1 elsewhere."""
-    labels = np.full(hand.num_vertices, -1, dtype=np.int64)
-    for i, name in enumerate(("thumb_3", "index_3", "middle_3", "ring_3", "pinky_3")):
-        labels[hand.contact_zones[name].cpu().numpy()] = i
-    return labels
+    from s2hgrasp.hand.zones import fingertip_labels
+
+    return fingertip_labels(zones=hand.contact_zones, num_vertices=hand.num_vertices)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -173,8 +173,8 @@ def _write_obj(path: Path, vertices: np.ndarray, faces: np.ndarray) -> None:
 
 def _render_png(path: Path, *, scene: PreparedScene, grasps: GraspResult) -> None:
     """One tile per grasp (up to 8): the hand with the object and the table around it, seen
-    from 75° around the table normal from the sensor's side, a little above the table, so the hand does
-    not hide the object it holds."""
+    from 75° around the table normal from the sensor's side, a little above the table, so the
+    hand does not hide the object it holds."""
     from s2hgrasp.capture.io import quiet_native_output
 
     with quiet_native_output():  # pybullet prints its build time when first imported

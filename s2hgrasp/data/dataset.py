@@ -1,4 +1,4 @@
-"""The torch Dataset over a built S2HGD-style dataset (fields of docs/design.md, "A dataset sample").
+"""The torch Dataset over a built S2HGD-style dataset (docs/design.md, "A dataset sample").
 
 Samples are read from memory-mapped ``.npy`` files (``s2hgrasp.data.storage``), so opening is
 instant and random access costs one small read per field. Everything is in the camera frame of

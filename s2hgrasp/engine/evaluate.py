@@ -1,5 +1,5 @@
 """Evaluation: generate grasps for every test scene, score them against the full object meshes,
-and collect one record per grasp (DESIGN.md "Metrics"; the paper's Tables 1–4 protocol).
+and collect one record per grasp (the metric protocol of docs/design.md, the paper's Tables 1–4).
 
 Scenes come from a built dataset's test split (:class:`DatasetScenes`: View-S2HGD or
 Object-S2HGD) or are made on the fly from a folder of unseen meshes (:class:`ObjectFolderScenes`,
@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import time
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, NamedTuple, Protocol
@@ -33,6 +34,7 @@ from tqdm import tqdm
 
 from s2hgrasp.engine.config import TrainConfig
 from s2hgrasp.hand.params import HAND_DIM, HAND_POSE
+from s2hgrasp.hand.zones import fingertip_labels
 from s2hgrasp.metrics import GraspMetrics, score_grasps
 from s2hgrasp.models.baselines import build_from_config
 from s2hgrasp.sampling import SamplingConfig, generator_refusal, sample_grasps
@@ -169,7 +171,9 @@ class GraspRecord:
 
     method: column name ("GT" for the annotations); scene / grasp: scene position and index of
     the grasp among the scene's K; metric fields as ``GraspMetrics`` (None: not computed);
-    hand: (61,) float the grasp, camera frame.
+    hand: (61,) float the grasp, camera frame. fingers_in_contact: fingertips (distal
+    phalanx zones) within 5 mm of the object. sample_seconds: wall time of sampling its batch
+    divided by the batch's grasps (None for annotations).
     """
 
     method: str
@@ -187,6 +191,8 @@ class GraspRecord:
     contact: bool | None
     table_penetration_cm: float | None
     hand: np.ndarray
+    fingers_in_contact: int | None = None
+    sample_seconds: float | None = None
 
     def metrics(self) -> GraspMetrics:
         return GraspMetrics(
@@ -196,7 +202,7 @@ class GraspRecord:
             displacement_cm=self.displacement_cm,
             contact=self.contact,
             table_penetration_cm=self.table_penetration_cm,
-            fingers_in_contact=None,
+            fingers_in_contact=self.fingers_in_contact,
         )
 
     @property
@@ -486,6 +492,7 @@ def _score(
         metrics=options.metrics,
         workers=options.workers,
         progress=False,
+        vertex_finger=fingertip_labels(zones=hand.contact_zones, num_vertices=hand.num_vertices),
     )
     return [
         GraspRecord(
@@ -503,6 +510,7 @@ def _score(
             displacement_cm=m.displacement_cm,
             contact=m.contact,
             table_penetration_cm=m.table_penetration_cm,
+            fingers_in_contact=m.fingers_in_contact,
             hand=flat[j].astype(np.float32),
         )
         for j, (s, m) in enumerate(zip(rep, results, strict=True))
@@ -578,12 +586,14 @@ def evaluate_model(
     batches = shard_scenes(scene_set, options) if batches is None else batches
     all_scenes: list[EvalScene] = []
     all_hands: list[np.ndarray] = []
+    seconds: list[float] = []  # per grasp, one entry per scene
     for b, scenes in tqdm(batches, desc=f"sample {method}", disable=not options.progress):
         if not scenes:
             continue
         points = torch.as_tensor(np.stack([s.points for s in scenes]), device=device)
         gen = torch.Generator(device=device).manual_seed(_batch_seed(options.seed, b))
         labels = torch.as_tensor(np.stack([s.point_labels for s in scenes]), device=device)
+        start = time.perf_counter()
         hands = sample_grasps(
             model,
             points,
@@ -592,11 +602,13 @@ def evaluate_model(
             generator=gen,
             point_labels=labels,
         ).hand  # (B, K, 61)
-        all_scenes += scenes
         all_hands.append(hands.double().cpu().numpy())
+        per_grasp = (time.perf_counter() - start) / (len(scenes) * options.samples)
+        all_scenes += scenes
+        seconds += [per_grasp] * len(scenes)
     if not all_scenes:
         return []
-    return _score_all(
+    records = _score_all(
         method=method,
         scenes=all_scenes,
         hands=np.concatenate(all_hands),
@@ -604,6 +616,10 @@ def evaluate_model(
         scene_set=scene_set,
         options=options,
     )
+    by_scene = {s.scene: t for s, t in zip(all_scenes, seconds, strict=True)}
+    for r in records:
+        r.sample_seconds = by_scene[r.scene]
+    return records
 
 
 def evaluate_annotations(

@@ -1,4 +1,4 @@
-"""The quick metric subset run during training validation (docs/design.md, metric protocol items 1, 4, 6).
+"""The quick metric subset run during training validation (docs/design.md, metrics 1, 4, 6).
 
 For a fixed, evenly spaced subset of validation scenes, sample one grasp per scene with DDIM
 and score it against the full object mesh placed in the scene: contact (a hand vertex inside

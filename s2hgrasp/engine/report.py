@@ -1,8 +1,8 @@
 """Evaluation outputs: per-grasp CSV, summary JSON, the paper's Table 1 in Markdown, the
 per-category breakdown, shard merging, and renders of the best and worst cases.
 
-Numbers follow the metric protocol of docs/design.md: penetration depth (cm) and GraspTTA voxel penetration
-volume (cm³), simulation displacement mean and standard deviation (cm; the paper's
+Numbers follow the metric protocol of docs/design.md: penetration depth (cm) and GraspTTA
+voxel penetration volume (cm³), simulation displacement mean and standard deviation (cm; the paper's
 "Variance" row prints the standard deviation with a ±), contact ratio (%), and diversity
 σ²_axis, σ²_angle printed ×10⁻² as in the paper; extras below the paper's rows: the exact
 intersection volume of the two meshes and the table penetration. Means are over the grasps
@@ -57,6 +57,8 @@ _METRIC_FIELDS = (
     "displacement_cm",
     "contact",
     "table_penetration_cm",
+    "fingers_in_contact",
+    "sample_seconds",
 )
 _KEY_FIELDS = ("method", "scene", "grasp", "object_id", "category", "pose_id", "view_id",
                "sample_index")  # fmt: skip
@@ -83,6 +85,9 @@ class MethodSummary:
     table_penetration_cm: float
     diversity_axis_var: float
     diversity_angle_var: float
+    fingertips3_percent: float = math.nan
+    table_clear_percent: float = math.nan
+    seconds_per_grasp: float = math.nan
 
 
 def summarize_records(method: str, records: Sequence[GraspRecord]) -> MethodSummary:
@@ -91,9 +96,19 @@ def summarize_records(method: str, records: Sequence[GraspRecord]) -> MethodSumm
         raise ValueError(f"no grasps to summarize for {method}")
     s = summarize([r.metrics() for r in records])
     div = diversity(hand_pose=np.stack([r.hand_pose for r in records]))
+    fingers = [r.fingers_in_contact for r in records if r.fingers_in_contact is not None]
+    table = [r.table_penetration_cm for r in records if r.table_penetration_cm is not None]
+    seconds = [r.sample_seconds for r in records if r.sample_seconds is not None]
     return MethodSummary(
         method=method,
         num_grasps=len(records),
+        fingertips3_percent=100.0 * float(np.mean(np.asarray(fingers) >= 3))
+        if fingers
+        else math.nan,
+        table_clear_percent=100.0 * float(np.mean(np.asarray(table) <= TABLE_CLEAR_CM))
+        if table
+        else math.nan,
+        seconds_per_grasp=float(np.mean(seconds)) if seconds else math.nan,
         num_scenes=len({r.scene for r in records}),
         penetration_depth_cm=s["penetration_depth_cm_mean"],
         penetration_volume_cm3=s["penetration_volume_cm3_mean"],
@@ -130,6 +145,9 @@ def summarize_by_category(records: Sequence[GraspRecord]) -> dict[str, dict[str,
     return out
 
 
+TABLE_CLEAR_CM = 0.5
+"""A grasp is table-clear when no hand vertex lies more than 5 mm below the table plane."""
+
 # (group, label, summary field, format, scale)
 TABLE_ROWS: tuple[tuple[str, str, str, str, float], ...] = (
     ("Penetration", "Depth (cm) ↓", "penetration_depth_cm", "{:.2f}", 1.0),
@@ -141,6 +159,9 @@ TABLE_ROWS: tuple[tuple[str, str, str, str, float], ...] = (
     ("", "Angle (10⁻²) ↑", "diversity_angle_var", "{:.2f}", 100.0),
     ("Extras", "Intersection volume (cm³) ↓", "intersection_volume_cm3", "{:.2f}", 1.0),
     ("", "Table penetration (cm) ↓", "table_penetration_cm", "{:.2f}", 1.0),
+    ("", "Table-clear, ≤ 5 mm below (%) ↑", "table_clear_percent", "{:.1f}", 1.0),
+    ("", "≥ 3 fingertips ≤ 5 mm (%) ↑", "fingertips3_percent", "{:.1f}", 1.0),
+    ("", "Seconds per grasp", "seconds_per_grasp", "{:.3f}", 1.0),
     ("", "Grasps", "num_grasps", "{:d}", 1.0),
 )
 
@@ -252,6 +273,10 @@ def read_records_csv(path: str | Path) -> list[GraspRecord]:
                         displacement_cm=_opt_float(row["displacement_cm"]),
                         contact=None if row["contact"] == "" else row["contact"] == "1",
                         table_penetration_cm=_opt_float(row["table_penetration_cm"]),
+                        fingers_in_contact=None
+                        if row["fingers_in_contact"] == ""
+                        else int(row["fingers_in_contact"]),
+                        sample_seconds=_opt_float(row["sample_seconds"]),
                         hand=np.array([float(row[c]) for c in HAND_COLUMNS], dtype=np.float32),
                     )
                 )

@@ -1,10 +1,11 @@
 """Metric-based filter for grasp candidates.
 
 Every candidate — synthesized or imported — is scored with the evaluation protocol of
-``s2hgrasp.metrics`` (docs/design.md, metric protocol) and kept only if it is in contact, its simulation
-displacement is below ``max_displacement_cm`` (3 cm), its GraspTTA penetration volume is below
-``max_penetration_volume_cm3`` (4 cm³) and, when a table is given, no hand vertex lies below
-it. The thresholds live in :class:`FilterConfig` so a YAML file or an override can change them.
+``s2hgrasp.metrics`` (docs/design.md, metric protocol) and kept only if it is in contact,
+its simulation displacement is below ``max_displacement_cm`` (3 cm), its GraspTTA penetration
+volume is below ``max_penetration_volume_cm3`` (4 cm³) and, when a table is given, no hand
+vertex lies below it. The thresholds live in :class:`FilterConfig` so a YAML file or an
+override can change them.
 """
 
 from __future__ import annotations

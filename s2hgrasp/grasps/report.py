@@ -1,9 +1,10 @@
-"""Per-category and overall tables of the grasp-synthesis targets .
+"""Per-category and overall tables of the grasp-synthesis targets.
 
 Reads a folder of grasp files and reports, of the kept grasps: mean displacement (cm), mean
 penetration depth (cm), mean GraspTTA penetration volume (cm³), contact ratio, the share with
-at least 3 fingers touching (≤ 5 mm), the diversity σ²_angle / σ²_axis (docs/design.md metric 5, ×10⁻²
-in the table), and the yield: the share of objects with at least ``min_kept`` grasps.
+at least 3 fingers touching (≤ 5 mm), the diversity σ²_angle / σ²_axis (docs/design.md
+metric 5, ×10⁻² in the table), and the yield: the share of objects with at least
+``min_kept`` grasps.
 """
 
 from __future__ import annotations

@@ -77,3 +77,20 @@ def contact_zones(
     for j, name in enumerate(JOINT_NAMES[1:], start=1):
         zones[name] = np.flatnonzero((dominant == j) & palmar).astype(np.int64)
     return {name: zones[name] for name in ZONE_NAMES}
+
+
+FINGERTIP_ZONES: tuple[str, ...] = ("thumb_3", "index_3", "middle_3", "ring_3", "pinky_3")
+"""The distal-phalanx zones, in the order of the five fingertip keypoints."""
+
+
+def fingertip_labels(*, zones: dict[str, np.ndarray], num_vertices: int) -> np.ndarray:
+    """(V,) int64: finger 0..4 (thumb, index, middle, ring, pinky) for the vertices of each
+    distal-phalanx contact zone, −1 elsewhere — the ``vertex_finger`` labels that make
+    ``s2hgrasp.metrics`` count fingertips in contact.
+
+    zones: name -> (k,) vertex ids (``HandLayer.contact_zones``; tensors or arrays).
+    """
+    labels = np.full(int(num_vertices), -1, dtype=np.int64)
+    for i, name in enumerate(FINGERTIP_ZONES):
+        labels[np.asarray(zones[name].cpu() if hasattr(zones[name], "cpu") else zones[name])] = i
+    return labels

@@ -10,8 +10,8 @@ covers several thousand pixels at 640×480.
 Intrinsics default to a common VGA depth sensor: 640×480 with a 60° horizontal field of view
 (fx = fy ≈ 554.3 px, principal point at the image centre), the figures of e.g. an Orbbec Astra.
 
-Frames (docs/design.md): world z up with the table top at z = 0; cameras are OpenCV (x right, y down,
-z forward). ``extrinsic`` maps world to camera: ``x_cam = E[:3, :3] @ x_world + E[:3, 3]``.
+Frames (docs/design.md): world z up with the table top at z = 0; cameras are OpenCV (x right,
+y down, z forward). ``extrinsic`` maps world to camera: ``x_cam = E[:3, :3] @ x_world + E[:3, 3]``.
 Pixel (u, v) has its centre at integer coordinates (OpenCV convention).
 """
 

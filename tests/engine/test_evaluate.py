@@ -36,16 +36,16 @@ from s2hgrasp.engine.evaluate import (
     run_evaluation,
     shard_batches,
 )
-from s2hgrasp.engine.report import TABLE_ROWS, read_records_csv
-from s2hgrasp.guidance.config import GuidanceConfig
-from s2hgrasp.sampling import SamplingConfig, is_grasp_generator
+from s2hgrasp.engine.report import TABLE_ROWS, read_records_csv, records_csv
 from s2hgrasp.grasps.io import GraspSet, grasp_path, save_grasps
+from s2hgrasp.guidance.config import GuidanceConfig
 from s2hgrasp.hand import load_hand
 from s2hgrasp.metrics import score_grasp
 from s2hgrasp.models.baselines import BaselineConfig, GraspCVAEConfig, build_from_config
 from s2hgrasp.models.s2hgrasp_net import S2HGraspConfig
 from s2hgrasp.models.synthetic import tiny_model_config
 from s2hgrasp.objects import load_mesh_folder
+from s2hgrasp.sampling import SamplingConfig, is_grasp_generator
 
 REPO = Path(__file__).resolve().parents[2]
 BOXES = {"box/b0": (0.06, 0.08, 0.11), "box/b1": (0.09, 0.06, 0.05),
@@ -256,9 +256,20 @@ def test_shards_merge_into_the_unsharded_run(full_run, checkpoints, tiny_root, t
         for k in (1, 0)
     ]
     assert runs[0].report is None and runs[1].report is not None  # the last shard merged
-    assert (tmp_path / "grasps.csv").read_text() == (out / "grasps.csv").read_text()
+
+    def without_timing(path):
+        # Sampling wall time is the one field that differs from run to run.
+        return [dataclasses.replace(r, sample_seconds=None) for r in read_records_csv(path)]
+
+    merged, whole = without_timing(tmp_path / "grasps.csv"), without_timing(out / "grasps.csv")
+    assert records_csv(merged) == records_csv(whole)
+    assert all(r.sample_seconds > 0 for r in read_records_csv(tmp_path / "grasps.csv")
+               if r.method != "GT")  # fmt: skip
     a = json.loads((tmp_path / "summary.json").read_text())["methods"]
     b = json.loads((out / "summary.json").read_text())["methods"]
+    for m in (a, b):
+        for row in m.values():
+            row.pop("seconds_per_grasp", None)
     assert a == b
 
 
