@@ -42,8 +42,8 @@ def default_energy_weights() -> EnergyWeights:
     procedural objects rendered the same way, never on a benchmark test split)."""
     return EnergyWeights(
         penetration=1.0,
-        surface_pull=15.0,
-        table=1.0,
+        surface_pull=30.0,
+        table=5.0,
         joint_limits=1.0,
         self_penetration=100.0,
         pull_radius=0.03,
@@ -79,8 +79,8 @@ class GuidanceConfig:
     last_steps: int | None = 5
     scale: float = 0.02
     clip: float = 0.02
-    refine_steps: int = 20
-    refine_lr: float = 0.02
+    refine_steps: int = 30
+    refine_lr: float = 0.01
     prior_weight: float = 1.0
     clamp_joint_limits: bool = True
     vertex_samples: int = 256

@@ -144,7 +144,11 @@ def test_batched_refinement_equals_refinement_per_scene(net, batch):
         # so the same surface up to the order of its points.
         one = _problem(net, batch, b=slice(b, b + 1), config=config)
         alone = guided.refine(H[b : b + 1], problem=one, config=config)
-        torch.testing.assert_close(both.hand[b : b + 1], alone.hand, atol=1e-4, rtol=0)
+        # Adam divides by the gradient's running RMS, so a component whose gradient is ~0 can
+        # step by a sizeable part of the learning rate on float-rounding differences between
+        # the batched and the single-scene sums: allow a tenth of one step's size.
+        tol = 0.1 * config.refine_lr
+        torch.testing.assert_close(both.hand[b : b + 1], alone.hand, atol=tol, rtol=0)
         torch.testing.assert_close(
             both.energy_after[b : b + 1], alone.energy_after, atol=1e-4, rtol=1e-3
         )
