@@ -1,4 +1,4 @@
-"""``scripts/sample.py`` end to end (issue 8, items 1 and 4).
+"""``scripts/sample.py`` end to end: inputs, outputs, refusals and the shipped model.
 
 The plumbing runs with a freshly initialised small network saved as a real checkpoint and read
 back by the one loader. Grasp quality (hands near the object, none below the table) needs the
@@ -292,7 +292,7 @@ def test_missing_checkpoint_and_bad_override_are_one_line_errors(
 
 @pytest.mark.skipif(
     not SHIPPED_CHECKPOINT.is_file(),
-    reason="grasp quality needs the trained shipped checkpoint (issue 8); enable once it exists",
+    reason="grasp quality needs the trained shipped checkpoint",
 )
 def test_trained_model_puts_hands_on_the_object_and_above_the_table(tmp_path):
     from s2hgrasp.capture.pipeline import load_sampling_model
