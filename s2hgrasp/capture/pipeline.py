@@ -1,4 +1,4 @@
-"""One real capture in, grasps out: the library side of ``scripts/sample.py`` (issue 8, item 1).
+"""One real capture in, grasps out: the library side of ``scripts/sample.py``.
 
 ``sample_capture`` reads the input (``s2hgrasp.capture.io``), prepares the model's cloud
 (``s2hgrasp.capture.preprocess``), samples grasps (``s2hgrasp.inference.generate_grasps``) and
