@@ -123,6 +123,16 @@ _PLY_TYPE_BYTES = {
     **dict.fromkeys(("double", "float64"), 8),
 }
 _PLY_MAX_HEADER_BYTES = 1 << 16
+_PLY_NUMPY_TYPES = {
+    **dict.fromkeys(("char", "int8"), "i1"),
+    **dict.fromkeys(("uchar", "uint8"), "u1"),
+    **dict.fromkeys(("short", "int16"), "i2"),
+    **dict.fromkeys(("ushort", "uint16"), "u2"),
+    **dict.fromkeys(("int", "int32"), "i4"),
+    **dict.fromkeys(("uint", "uint32"), "u4"),
+    **dict.fromkeys(("float", "float32"), "f4"),
+    **dict.fromkeys(("double", "float64"), "f8"),
+}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -270,6 +280,22 @@ def _check_ascii_vertices(path: Path, *, rows: list[bytes], columns: list[str]) 
         )
 
 
+def _read_binary_ply(path: Path) -> np.ndarray | None:
+    """x, y, z of a binary PLY whose first element is ``vertex`` with fixed-size rows, read
+    with numpy (what depth cameras and open3d itself write); None for any other layout, which
+    open3d reads. Run after :func:`check_ply`, so the rows the header promises are there."""
+    header = read_ply_header(path)
+    if header.format == "ascii" or not header.elements:
+        return None
+    vertex = header.elements[0]
+    if vertex.name != "vertex" or vertex.has_lists:
+        return None
+    order = "<" if header.format == "binary_little_endian" else ">"
+    dtype = np.dtype([(name, order + _PLY_NUMPY_TYPES[kind]) for name, kind in vertex.properties])
+    rows = np.fromfile(path, dtype=dtype, count=vertex.count, offset=header.header_bytes)
+    return np.stack([rows[c].astype(np.float64) for c in ("x", "y", "z")], axis=1)
+
+
 def _read_open3d(path: Path) -> np.ndarray:
     import open3d as o3d
 
@@ -325,9 +351,12 @@ def read_point_cloud(path: str | Path, *, units: Units | None = None) -> np.ndar
     _, scale = _scale(units, "m")
     suffix = path.suffix.lower()
     if suffix in (".ply", ".pcd"):
+        points = None
         if suffix == ".ply":
             check_ply(path)
-        points = _read_open3d(path)
+            points = _read_binary_ply(path)
+        if points is None:
+            points = _read_open3d(path)
     elif suffix == ".xyz":
         points = _read_xyz(path)
     elif suffix in (".npy", ".npz"):

@@ -6,37 +6,45 @@ and kept only if it passes ``FilterConfig`` (``filter.py``). ``run_synthesis`` /
 ``run_import`` (``pipeline.py``) write one grasp file per object (``io.py``), resumably and
 by shards; ``importer.py`` reads OakInk-style MANO annotations; ``report.py`` prints the target
 table and ``sheet.py`` draws a contact sheet.
+
+The names below are loaded on first use: importing one submodule (say ``energy``, which the
+sampler's guidance uses) does not pull in the synthesizer, pybullet or open3d.
 """
 
-from s2hgrasp.grasps.filter import FilterConfig, passes_filter, rejection_reason
-from s2hgrasp.grasps.io import GraspSet, grasp_path, iter_grasp_files, load_grasps, save_grasps
-from s2hgrasp.grasps.pipeline import RunSummary, parse_shard, run_import, run_synthesis
-from s2hgrasp.grasps.synthesize import (
-    EnergyWeights,
-    GraspScorer,
-    GraspSynthesizer,
-    ObjectResult,
-    OptimResult,
-    SynthConfig,
-)
+from __future__ import annotations
 
-__all__ = [
-    "EnergyWeights",
-    "FilterConfig",
-    "GraspScorer",
-    "GraspSet",
-    "GraspSynthesizer",
-    "ObjectResult",
-    "OptimResult",
-    "RunSummary",
-    "SynthConfig",
-    "grasp_path",
-    "iter_grasp_files",
-    "load_grasps",
-    "parse_shard",
-    "passes_filter",
-    "rejection_reason",
-    "run_import",
-    "run_synthesis",
-    "save_grasps",
-]
+import importlib
+import importlib.util
+from typing import Any
+
+_HOME = {
+    "FilterConfig": "filter",
+    "passes_filter": "filter",
+    "rejection_reason": "filter",
+    "GraspSet": "io",
+    "grasp_path": "io",
+    "iter_grasp_files": "io",
+    "load_grasps": "io",
+    "save_grasps": "io",
+    "RunSummary": "pipeline",
+    "parse_shard": "pipeline",
+    "run_import": "pipeline",
+    "run_synthesis": "pipeline",
+    "EnergyWeights": "synthesize",
+    "GraspScorer": "synthesize",
+    "GraspSynthesizer": "synthesize",
+    "ObjectResult": "synthesize",
+    "OptimResult": "synthesize",
+    "SynthConfig": "synthesize",
+}
+
+__all__ = sorted(_HOME)
+
+
+def __getattr__(name: str) -> Any:
+    module = _HOME.get(name)
+    if module is not None:
+        return getattr(importlib.import_module(f"{__name__}.{module}"), name)
+    if importlib.util.find_spec(f"{__name__}.{name}") is not None:  # a submodule, as before
+        return importlib.import_module(f"{__name__}.{name}")
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

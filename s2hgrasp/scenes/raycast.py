@@ -17,7 +17,6 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
-import open3d as o3d
 
 from s2hgrasp.scenes.cameras import CameraIntrinsics
 
@@ -84,6 +83,9 @@ class SceneRaycaster:
         table_size: float = 1.2,
         nthreads: int = 0,
     ) -> None:
+        import open3d as o3d  # imported here: backproject() alone must not pay for open3d
+
+        self._o3d = o3d
         self._scene = o3d.t.geometry.RaycastingScene(nthreads=nthreads)
         self._object_id = self._scene.add_triangles(
             o3d.core.Tensor(np.asarray(object_vertices, dtype=np.float32)),
@@ -127,7 +129,7 @@ class SceneRaycaster:
         rays = np.empty((intrinsics.height, intrinsics.width, 6), dtype=np.float32)
         rays[..., :3] = origin
         rays[..., 3:] = dirs_world
-        hit = self._scene.cast_rays(o3d.core.Tensor(rays), nthreads=self._nthreads)
+        hit = self._scene.cast_rays(self._o3d.core.Tensor(rays), nthreads=self._nthreads)
         depth = hit["t_hit"].numpy().astype(np.float32)
         gid = hit["geometry_ids"].numpy()
         labels = np.full(gid.shape, LABEL_NONE, dtype=np.uint8)

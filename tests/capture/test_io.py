@@ -52,6 +52,52 @@ def test_every_cloud_format_reads_to_the_same_points(tmp_path, fmt):
     np.testing.assert_array_equal(cap.points, CLOUD)
 
 
+def _binary_ply(path, order, columns, rows, extra=b""):
+    """A hand-written binary PLY: vertex element with the given (name, ply type, numpy type)."""
+    dtype = np.dtype([(name, order + np_type) for name, _, np_type in columns])
+    table = np.zeros(len(rows["x"]), dtype=dtype)
+    for name, *_ in columns:
+        table[name] = rows[name]
+    fmt = "binary_little_endian" if order == "<" else "binary_big_endian"
+    lines = ["ply", f"format {fmt} 1.0", f"element vertex {len(table)}"]
+    lines += [f"property {kind} {name}" for name, kind, _ in columns]
+    if extra:
+        lines += ["element face 1", "property list uchar int vertex_indices"]
+    head = ("\n".join([*lines, "end_header"]) + "\n").encode()
+    path.write_bytes(head + table.tobytes() + extra)
+
+
+@pytest.mark.parametrize(
+    "order, xyz, with_colour, with_face",
+    [("<", "float", False, False), ("<", "double", True, False), (">", "float", True, True)],
+)
+def test_binary_ply_fast_path_matches_open3d(
+    tmp_path, monkeypatch, order, xyz, with_colour, with_face
+):
+    """The numpy reader of binary PLYs gives open3d's points, bit for bit, on layouts that
+    cameras write (colour columns between and after x, y, z; doubles; big-endian; faces)."""
+    np_xyz = "f4" if xyz == "float" else "f8"
+    columns = [("x", xyz, np_xyz)]
+    if with_colour:
+        columns.append(("red", "uchar", "u1"))
+    columns += [("y", xyz, np_xyz), ("z", xyz, np_xyz)]
+    if with_colour:
+        columns += [("green", "uchar", "u1"), ("blue", "uchar", "u1"), ("nx", "float", "f4")]
+    rows = {"x": CLOUD[:, 0], "y": CLOUD[:, 1], "z": CLOUD[:, 2]}
+    rows.update(red=7, green=8, blue=9, nx=0.5)
+    face = np.array([3], np.uint8).tobytes() + np.array([0, 1, 2], order + "i4").tobytes()
+    path = tmp_path / "c.ply"
+    _binary_ply(path, order, columns, rows, extra=face if with_face else b"")
+    def no_open3d(path):
+        raise AssertionError("open3d was used for a layout the numpy reader handles")
+
+    monkeypatch.setattr("s2hgrasp.capture.io._read_open3d", no_open3d)
+    got = read_point_cloud(path)
+    cloud = o3d.io.read_point_cloud(str(path), remove_nan_points=False)
+    np.testing.assert_array_equal(got, np.asarray(cloud.points, dtype=np.float32))
+    np.testing.assert_array_equal(got, CLOUD.astype(np.float64).astype(np.float32))
+
+
 def test_units_mm_scales_to_metres(tmp_path):
     path = tmp_path / "mm.npy"
     np.save(path, CLOUD * 1000.0)
