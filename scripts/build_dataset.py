@@ -14,6 +14,7 @@ import sys
 from typing import TYPE_CHECKING
 
 from s2hgrasp.cli import check_config_file, check_writable_dir, main_wrapper
+from s2hgrasp.sharding import Shard
 
 if TYPE_CHECKING:  # the real imports take seconds: main() makes them after the cheap checks
     from s2hgrasp.data.card import DatasetCard
@@ -56,16 +57,16 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     check_config_file(args.config)
     from s2hgrasp.config import load_config
-    from s2hgrasp.data.builder import build_dataset, parse_shard
+    from s2hgrasp.data.builder import build_dataset
     from s2hgrasp.data.card import format_card
     from s2hgrasp.data.config import BuildConfig
 
     config = load_config(BuildConfig, args.config, args.overrides)
-    shard = parse_shard(args.shard)
+    shard = Shard.parse(args.shard)
     check_writable_dir(config.out, what="out")
     result = build_dataset(config=config, shard=shard, progress=not args.no_progress)
     print(
-        f"shard {shard[0]}/{shard[1]}: {result.built} scenes built, {result.skipped} already done, "
+        f"shard {shard}: {result.built} scenes built, {result.skipped} already done, "
         f"{result.views_rendered} views in {result.seconds:.1f} s "
         f"({result.views_per_second:.1f} views/s)"
     )

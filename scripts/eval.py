@@ -35,6 +35,7 @@ from s2hgrasp.cli import (
     fail,
     main_wrapper,
 )
+from s2hgrasp.sharding import Shard
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -108,13 +109,6 @@ def _default_out(args: argparse.Namespace) -> Path:
     return Path("outputs") / "eval" / f"{stems}_{test}"
 
 
-def _num_shards(text: str) -> int:
-    k, sep, n = text.partition("/")
-    if not sep or not k.strip().isdigit() or not n.strip().isdigit():
-        fail(f"--shard must look like K/N (0 <= K < N), got {text!r}")
-    return int(n)
-
-
 def _check_args(args: argparse.Namespace) -> Path:
     """What can be checked before torch is imported; returns --out (ready for the run)."""
     from s2hgrasp.io import EVAL_OUTPUTS
@@ -135,7 +129,7 @@ def _check_args(args: argparse.Namespace) -> Path:
     _roles(args.roles)
     out = Path(args.out) if args.out else _default_out(args)
     check_writable_dir(out)
-    if _num_shards(args.shard) > 1:
+    if Shard.parse(args.shard).count > 1:
         # Shards share the folder: it may hold other shards' results, never a finished report.
         if args.overwrite:
             fail("--overwrite cannot be used with --shard K/N (N > 1): the shards share --out")
@@ -175,11 +169,11 @@ def main(argv: list[str] | None = None) -> int:
         removed = EVAL_OUTPUTS.clear(out)
         if removed:
             print(f"removed {len(removed)} outputs of a previous evaluation from {out}")
-    from s2hgrasp.data.builder import parse_shard
     from s2hgrasp.engine.evaluate import EvalOptions, run_evaluation_cli
     from s2hgrasp.guidance.config import GuidanceConfig
     from s2hgrasp.sampling import SamplingConfig
 
+    shard = Shard.parse(args.shard)
     sampling = SamplingConfig(
         sampler=args.sampler,
         steps=args.steps,
@@ -193,7 +187,7 @@ def main(argv: list[str] | None = None) -> int:
         seed=args.seed,
         metrics=tuple(m.strip() for m in args.metrics.split(",") if m.strip()),
         workers=args.workers,
-        shard=parse_shard(args.shard),
+        shard=(shard.index, shard.count),
         device=args.device,
     )
     run = run_evaluation_cli(

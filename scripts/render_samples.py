@@ -41,7 +41,7 @@ def main(argv: list[str] | None = None) -> int:
     indices = args.indices or np.linspace(0, n - 1, min(args.count, n)).astype(int).tolist()
     wanted = {store.object_ids[int(store.fields["object_index"][i])] for i in indices if 0 <= i < n}
     objects = [o for o in iter_objects(cfg["objects"]) if o.object_id in wanted]
-    hand = load_hand(cfg["hand"] if cfg["hand"] == "open" else Path(cfg["hand"]))
+    hand = load_hand(cfg["hand"])
     pictures = render_sample_pictures(
         root=args.root, indices=indices, out_dir=args.out, objects=objects, hand=hand
     )

@@ -19,6 +19,7 @@ import argparse
 import sys
 
 from s2hgrasp.cli import check_config_file, check_writable_dir, fail, main_wrapper
+from s2hgrasp.sharding import Shard
 
 
 @main_wrapper("synthesize_grasps.py")
@@ -44,13 +45,13 @@ def main(argv: list[str] | None = None) -> int:
     check_writable_dir(args.out)
     from s2hgrasp.config import load_config
     from s2hgrasp.data.config import BuildConfig
-    from s2hgrasp.grasps.pipeline import parse_shard, run_synthesis
+    from s2hgrasp.grasps.pipeline import run_synthesis
     from s2hgrasp.grasps.synthesize import SynthConfig
     from s2hgrasp.grasps.table_poses import TablePoseSettings, default_per_pose
     from s2hgrasp.objects import iter_objects
 
     cfg = load_config(SynthConfig, args.config, args.overrides)
-    shard = parse_shard(args.shard)
+    shard = Shard.parse(args.shard)
     table = None
     if args.table_poses is not None:
         build = load_config(BuildConfig, args.table_poses)

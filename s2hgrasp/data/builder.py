@@ -60,7 +60,6 @@ __all__ = [
     "ViewCloud",
     "build_dataset",
     "finalize_dataset",
-    "parse_shard",
     "render_view",
     "sample_cloud",
     "scene_camera_rig",
@@ -80,12 +79,6 @@ def _stable_int(text: str) -> int:
 
 def _file_hash(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()[:16]
-
-
-def parse_shard(text: str) -> tuple[int, int]:
-    """ "K/N" -> (K, N) with 0 <= K < N (the project's one convention, s2hgrasp.sharding)."""
-    shard = Shard.parse(text)
-    return shard.index, shard.count
 
 
 def unit_fingerprint(config: BuildConfig) -> str:
@@ -160,19 +153,10 @@ class _ObjectInputs:
     full_points: np.ndarray  # (M, 3) float32, object frame
 
 
-def _load_hand(name: str) -> torch.nn.Module:
-    from s2hgrasp.hand import load_hand
-
-    return load_hand(name if name == "open" else Path(name))
-
-
-def _hand_model_name(name: str) -> str:
-    return name if name == "open" else Path(name).name
-
-
 def _object_inputs(*, obj, config: BuildConfig, hand) -> _ObjectInputs | str:
     """Grasps and shared per-object data, or the reason the object's scenes are dropped."""
     from s2hgrasp.grasps.io import grasp_path, load_grasps
+    from s2hgrasp.hand import hand_model_name
 
     path = grasp_path(config.grasps, obj.object_id)
     if not path.is_file():
@@ -185,7 +169,7 @@ def _object_inputs(*, obj, config: BuildConfig, hand) -> _ObjectInputs | str:
     gs = load_grasps(path)
     if gs.object_id != obj.object_id:
         raise ValueError(f"grasp file {path} is for {gs.object_id}, not {obj.object_id}")
-    if gs.hand_model != _hand_model_name(config.hand):
+    if gs.hand_model != hand_model_name(config.hand):
         raise ValueError(
             f"grasp file {path} uses hand {gs.hand_model!r}, the build uses {config.hand!r}"
         )
@@ -432,7 +416,7 @@ def _check_build_dir(out: Path, config: BuildConfig, object_ids: list[str]) -> N
 def build_dataset(
     *,
     config: BuildConfig,
-    shard: tuple[int, int] = (0, 1),
+    shard: Shard | None = None,
     objects: Iterable | None = None,
     hand: torch.nn.Module | None = None,
     progress: bool = True,
@@ -440,14 +424,14 @@ def build_dataset(
 ) -> BuildResult:
     """Build (or resume) this shard's scenes; merge the dataset once every scene exists.
 
+    shard: this run's part of the units (``Shard.parse("K/N")``); None: all of them.
     objects: the ObjectMesh sequence; default ``s2hgrasp.objects.iter_objects(config.objects)``.
     hand: the hand layer the grasps use; default loaded from ``config.hand``.
     on_unit_done(object_index, pose_id) is called after each unit is written (progress hooks).
     """
     config.validate()
-    k, n = shard
-    if n < 1 or not 0 <= k < n:
-        raise ValueError(f"shard {k}/{n}: need 0 <= K < N")
+    shard = shard or Shard()
+    k, n = shard.index, shard.count
     start = time.perf_counter()
     if objects is None:
         from s2hgrasp.objects import iter_objects
@@ -480,7 +464,9 @@ def build_dataset(
         todo.append((i, p, path))
 
     if todo and hand is None:
-        hand = _load_hand(config.hand)
+        from s2hgrasp.hand import load_hand
+
+        hand = load_hand(config.hand)
     views = 0
     inputs_cache: dict[int, _ObjectInputs | str] = {}
     bar = tqdm(todo, desc=f"scenes {k}/{n}", unit="scene", disable=not progress)

@@ -27,7 +27,6 @@ _HOME = {
     "load_grasps": "io",
     "save_grasps": "io",
     "RunSummary": "pipeline",
-    "parse_shard": "pipeline",
     "run_import": "pipeline",
     "run_synthesis": "pipeline",
     "EnergyWeights": "synthesize",

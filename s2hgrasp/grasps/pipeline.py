@@ -59,17 +59,6 @@ class RunSummary:
         )
 
 
-def parse_shard(text: str) -> tuple[int, int]:
-    """ "K/N" -> (K, N) with 0 <= K < N (s2hgrasp.sharding)."""
-    shard = Shard.parse(text)
-    return shard.index, shard.count
-
-
-def shard_items(items: list[Any], *, shard: tuple[int, int]) -> list[Any]:
-    """The items with index % N == K."""
-    return Shard(*shard).take(items)
-
-
 def _check_config(out_dir: Path, cfg: Any) -> None:
     """Write the resolved config, or refuse when the folder holds a different one."""
     path = out_dir / CONFIG_NAME
@@ -89,13 +78,14 @@ def run_synthesis(
     out_dir: str | Path,
     per_object: int,
     cfg: SynthConfig,
-    shard: tuple[int, int] = (0, 1),
+    shard: Shard | None = None,
     progress: bool = True,
     table_poses: TablePoseSettings | None = None,
 ) -> RunSummary:
     """Synthesize ``per_object`` grasps for each object of the shard that has no file yet.
 
     objects: ObjectMesh instances in a stable order (``iter_objects`` sorts them).
+    shard: this run's part of the objects (``Shard.parse("K/N")``); None: all of them.
     table_poses: when given, synthesize ``table_poses.per_pose`` grasps with the table of each
     of the builder's resting poses instead (``table_poses.py``; ``per_object`` is then unused),
     and write each file with its ``pose_index``. The settings are recorded in the folder.
@@ -106,7 +96,7 @@ def run_synthesis(
         save_table_grasps,
         synthesize_table_grasps,
     )
-    from s2hgrasp.hand import load_hand
+    from s2hgrasp.hand import hand_model_name, load_hand
 
     if per_object < 1:
         raise ValueError(f"--per-object must be at least 1, got {per_object}")
@@ -122,7 +112,7 @@ def run_synthesis(
     _check_config(out_dir, cfg)
     if table_poses is not None:
         check_table_settings(out_dir, table_poses)
-    objs = shard_items(list(objects), shard=shard)
+    objs = (shard or Shard()).take(list(objects))
     todo = [o for o in objs if not grasp_path(out_dir, o.object_id).is_file()]
     start = time.perf_counter()
     summary = RunSummary(
@@ -130,7 +120,7 @@ def run_synthesis(
     )
     if todo:
         hand = load_hand(cfg.hand)
-        hand_model = "open" if cfg.hand == "open" else Path(cfg.hand).name
+        hand_model = hand_model_name(cfg.hand)
         synth = GraspSynthesizer(hand=hand, cfg=cfg, hand_model=hand_model)
         scorer = GraspScorer(
             hand_faces=hand.faces.cpu().numpy(),
@@ -178,7 +168,7 @@ def run_import(
     """
     from s2hgrasp.grasps.importer import AnnotationError, import_object_grasps, read_annotations
     from s2hgrasp.grasps.synthesize import table_plane
-    from s2hgrasp.hand import load_hand
+    from s2hgrasp.hand import hand_model_name, load_hand
 
     if frame not in ("object", "mesh_file"):
         raise ValueError(f"frame must be object or mesh_file, got {frame!r}")
@@ -193,7 +183,7 @@ def run_import(
         objects=len(ann.hands), done=0, skipped=0, attempted=0, kept=0, seconds=0.0
     )
     hand = load_hand(cfg.hand)
-    hand_model = "open" if cfg.hand == "open" else Path(cfg.hand).name
+    hand_model = hand_model_name(cfg.hand)
     from s2hgrasp.grasps.filter import vertex_finger_labels
 
     scorer = GraspScorer(

@@ -5,7 +5,7 @@
 :mod:`s2hgrasp.hand.params`.
 """
 
-from s2hgrasp.hand.layer import HandLayer, HandOutput, load_hand, open_hand_path
+from s2hgrasp.hand.layer import HandLayer, HandOutput, hand_model_name, load_hand, open_hand_path
 from s2hgrasp.hand.limits import JointLimits
 from s2hgrasp.hand.mano_io import HandModelData, HandModelError, read_hand_file
 from s2hgrasp.hand.params import (
@@ -22,6 +22,7 @@ __all__ = [
     "HandModelError",
     "HandOutput",
     "JointLimits",
+    "hand_model_name",
     "join_hand_params",
     "load_hand",
     "open_hand_path",

@@ -244,6 +244,11 @@ def open_hand_path() -> Path:
     return Path(str(resources.files("s2hgrasp.hand") / "assets" / OPEN_HAND_ASSET))
 
 
+def hand_model_name(name_or_path: str | Path) -> str:
+    """What files record as the hand model: "open", or the MANO-format file's name (no folder)."""
+    return Path(name_or_path).name
+
+
 def load_hand(
     name_or_path: str | Path,
     *,
@@ -253,7 +258,8 @@ def load_hand(
     """Build a hand layer.
 
     name_or_path: "open" for the shipped open hand, or a path to a MANO-format ``.pkl``
-    (e.g. the official MANO_RIGHT.pkl) or ``.npz``.
+    (e.g. the official MANO_RIGHT.pkl) or ``.npz``, as a str or Path: a ``--hand`` argument
+    or a config's ``hand`` / ``hand_model`` value goes in as it is.
     Raises HandModelError (a ValueError) naming the file for anything unreadable.
     """
     if isinstance(name_or_path, str) and name_or_path == "open":

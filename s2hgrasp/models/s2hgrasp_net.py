@@ -28,7 +28,6 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Mapping
-from pathlib import Path
 from typing import Any, Literal
 
 import torch
@@ -394,5 +393,5 @@ def build_model(cfg: S2HGraspConfig, hand: nn.Module | None = None) -> S2HGraspN
     if hand is None:
         from s2hgrasp.hand import load_hand
 
-        hand = load_hand("open" if cfg.hand_model == "open" else Path(cfg.hand_model))
+        hand = load_hand(cfg.hand_model)
     return S2HGraspNet(cfg, hand)

@@ -11,7 +11,7 @@ from data_fixtures import tiny_config
 from scipy.spatial.transform import Rotation
 
 from s2hgrasp.data.annotate import choose_grasp, grasp_closeness, hand_vertices
-from s2hgrasp.data.builder import build_dataset, parse_shard, sample_cloud
+from s2hgrasp.data.builder import build_dataset, sample_cloud
 from s2hgrasp.data.config import CloudConfig
 from s2hgrasp.data.storage import open_dataset
 from s2hgrasp.geometry import MeshQuery
@@ -19,6 +19,7 @@ from s2hgrasp.grasps.io import grasp_path, load_grasps
 from s2hgrasp.hand.params import transform_hand_params
 from s2hgrasp.scenes.cameras import CameraIntrinsics
 from s2hgrasp.scenes.raycast import LABEL_NONE, LABEL_OBJECT, LABEL_TABLE, DepthRender
+from s2hgrasp.sharding import Shard
 
 
 def _inverse(T):
@@ -163,10 +164,10 @@ def _assert_same(a, b):
 def test_shards_union_equals_unsharded_build(tmp_path, built, boxes, grasp_dir, hand, hand_spec):
     cfg, _ = built
     sharded = tiny_config(out=tmp_path / "sharded", grasp_dir=grasp_dir, hand_spec=hand_spec)
-    r0 = build_dataset(config=sharded, objects=boxes, hand=hand, progress=False, shard=(0, 2))
+    r0 = build_dataset(config=sharded, objects=boxes, hand=hand, progress=False, shard=Shard(0, 2))
     assert r0.card is None and r0.units_mine == 3  # units 0, 2, 4 of 6
     assert not (tmp_path / "sharded" / "index.json").exists()
-    r1 = build_dataset(config=sharded, objects=boxes, hand=hand, progress=False, shard=(1, 2))
+    r1 = build_dataset(config=sharded, objects=boxes, hand=hand, progress=False, shard=Shard(1, 2))
     assert r1.card is not None and r1.units_mine == 3
     _assert_same(_arrays(Path(cfg.out)), _arrays(tmp_path / "sharded"))
 
@@ -260,10 +261,3 @@ def test_cloud_rule_for_sparse_views():
     assert len(obj) == 100 and len(np.unique(obj, axis=0)) == 30
     assert len(tab) == 80 and len(np.unique(tab, axis=0)) == 80
     assert v.labels[:100].sum() < 100  # shuffled: the object points are not all first
-
-
-def test_parse_shard():
-    assert parse_shard("1/4") == (1, 4)
-    for bad in ("4/4", "x", "1/0", "-1/3"):
-        with pytest.raises(ValueError, match="shard"):
-            parse_shard(bad)

@@ -12,7 +12,7 @@ import pytest
 
 from s2hgrasp.grasps.importer import AnnotationError, mano_to_vector, read_annotations
 from s2hgrasp.grasps.io import GraspSet, grasp_path, iter_grasp_files, load_grasps, save_grasps
-from s2hgrasp.grasps.pipeline import parse_shard, run_import, run_synthesis, shard_items
+from s2hgrasp.grasps.pipeline import run_import, run_synthesis
 from s2hgrasp.objects import make_object
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -53,17 +53,6 @@ def test_grasp_file_round_trip_and_errors(tmp_path):
         load_grasps(tmp_path / "bad.npz")
     with pytest.raises(ValueError, match="rows"):
         GraspSet(**{**vars(_set(3)), "contact": np.ones(2, bool)})
-
-
-def test_shards_partition_the_objects():
-    items = list(range(11))
-    parts = [shard_items(items, shard=(k, 3)) for k in (0, 1, 2)]
-    assert sorted(sum(parts, [])) == items
-    assert parts[0] == [0, 3, 6, 9]
-    assert parse_shard("2/8") == (2, 8)
-    for bad in ("2/2", "-1/2", "a/b", "2"):
-        with pytest.raises(ValueError):
-            parse_shard(bad)
 
 
 def _arrays(path: Path) -> dict[str, np.ndarray]:

@@ -12,7 +12,7 @@ import torch
 import trimesh
 from hand_fixtures import fake_chumpy, make_synthetic_mano, paddle_tube
 
-from s2hgrasp.hand import HandModelError, load_hand, read_hand_file
+from s2hgrasp.hand import HandModelError, hand_model_name, load_hand, read_hand_file
 from s2hgrasp.hand.mano_io import MANO_TIP_VERTEX_IDS, close_boundary_loops
 
 _ARRAY_KEYS = ("v_template", "shapedirs", "posedirs", "J_regressor", "weights")
@@ -47,6 +47,16 @@ def test_pickle_and_npz_give_the_same_hand(
     assert torch.equal(a.faces, b.faces)
     for zone in a.contact_zones:
         assert torch.equal(a.contact_zones[zone], b.contact_zones[zone]), zone
+
+
+def test_a_path_given_as_a_string_loads_the_same_hand(synthetic_npz):
+    # what --hand and a config's hand value pass in, unconverted
+    a = load_hand(str(synthetic_npz), dtype=torch.float64)
+    b = load_hand(synthetic_npz, dtype=torch.float64)
+    assert torch.equal(a.v_template, b.v_template) and torch.equal(a.faces, b.faces)
+    assert hand_model_name(str(synthetic_npz)) == synthetic_npz.name  # no folder
+    assert hand_model_name(synthetic_npz) == synthetic_npz.name
+    assert hand_model_name("open") == "open"
 
 
 def test_mano_sized_file_without_tip_ids_uses_smplx_tips(tmp_path, chumpy_pickle_writer):

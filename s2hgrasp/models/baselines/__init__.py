@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable
-from pathlib import Path
 from typing import Any, Literal
 
 import torch
@@ -64,12 +63,6 @@ class BaselineConfig:
 
     graspcvae: GraspCVAEConfig = dataclasses.field(default_factory=GraspCVAEConfig)
     pcn: PCNConfig = dataclasses.field(default_factory=PCNConfig)
-
-
-def _load_hand(name: str) -> nn.Module:
-    from s2hgrasp.hand import load_hand
-
-    return load_hand("open" if name == "open" else Path(name))
 
 
 def _s2hgrasp(model: S2HGraspConfig, baseline: BaselineConfig, hand: nn.Module) -> nn.Module:
@@ -117,7 +110,9 @@ def build_arch(
     if arch not in _BUILDERS:
         raise ValueError(f"unknown arch {arch!r}; choose from {', '.join(ARCHS)}")
     if hand is None and arch != "pcn":
-        hand = _load_hand(model.hand_model)
+        from s2hgrasp.hand import load_hand
+
+        hand = load_hand(model.hand_model)
     return _BUILDERS[arch](model, baseline, hand)
 
 
