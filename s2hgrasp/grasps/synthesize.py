@@ -35,6 +35,7 @@ import numpy as np
 import torch
 import trimesh
 
+from s2hgrasp.devices import resolve_device
 from s2hgrasp.geometry import MeshQuery
 from s2hgrasp.grasps import energy as E
 from s2hgrasp.grasps.filter import FilterConfig, rejection_reason, vertex_finger_labels
@@ -102,17 +103,6 @@ class SynthConfig:
     torch_threads: int = 0  # torch CPU threads (0 = torch's default)
     weights: EnergyWeights = field(default_factory=EnergyWeights)
     filter: FilterConfig = field(default_factory=FilterConfig)
-
-
-def resolve_device(name: str) -> torch.device:
-    """ "auto" -> cuda when available, else cpu; a named device must exist."""
-    if name == "auto":
-        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    if name.startswith("cuda") and not torch.cuda.is_available():
-        raise ValueError(f"device {name!r} requested but CUDA is not available")
-    if name != "cpu" and not name.startswith("cuda"):
-        raise ValueError(f"device must be auto, cpu or cuda[:k], got {name!r}")
-    return torch.device(name)
 
 
 def object_seed(*, object_id: str, seed: int) -> int:

@@ -11,7 +11,7 @@ from tiny_task import TinyDataset, build_tiny, tiny_config
 from torch.utils.data.distributed import DistributedSampler
 
 from s2hgrasp.engine.checkpoint import read_checkpoint
-from s2hgrasp.engine.distributed import ResumableDistributedSampler, ShardSampler, resolve_device
+from s2hgrasp.engine.distributed import ResumableDistributedSampler, ShardSampler
 from s2hgrasp.engine.logging import read_log
 from s2hgrasp.engine.train import fit
 
@@ -117,17 +117,6 @@ def test_resumable_sampler_matches_torch_and_skips(tiny_train_set):
 def test_shard_sampler_covers_each_index_once():
     shards = [list(ShardSampler(11, num_replicas=3, rank=r)) for r in range(3)]
     assert sorted(i for s in shards for i in s) == list(range(11))
-
-
-def test_resolve_device():
-    expected = "cuda" if torch.cuda.is_available() else "cpu"
-    assert resolve_device("auto").type == expected
-    assert resolve_device("cpu") == torch.device("cpu")
-    if not torch.cuda.is_available():
-        with pytest.raises(ValueError, match="CUDA is not available"):
-            resolve_device("cuda")
-    with pytest.raises(ValueError, match="unknown device"):
-        resolve_device("tpu7")
 
 
 def test_tiny_dataset_is_deterministic():
