@@ -11,7 +11,17 @@
 --guidance none|guided|refined sets the physics guidance of every method (default none: the
 generators as trained); CKPT@MODE sets one method's, so one checkpoint can be scored as "Ours"
 and "Ours + guidance + refinement". --sampler ddim|dpmsolver++ and --steps N choose the solver
-(--ddim-steps is the old name of --steps). The guidance settings go into summary.json.
+(--ddim-steps is the old name of --steps), --eta E the DDIM η. The guidance settings go into
+summary.json.
+
+Per-cloud diversity: every method draws max(K, D) grasps per scene in one sampling call
+(--samples K, --diversity-samples D, default 8; guidance and refinement apply to all of them);
+the physics metrics score the first K (K = 1 by default, so the simulations do not grow), the
+per-cloud rows of the table measure the first D: wrist spread (cm, RMS distance of the wrist
+joints from their mean), mean pairwise rotation angle (°), σ²_axis / σ²_angle within the cloud,
+the number of distinct grasps (two grasps are one when their wrists are within 2 cm AND their
+global orientations within 30°, complete linkage) and the share of clouds with ≥ 3 distinct
+grasps. --diversity-samples 0 (or 1) leaves those rows empty.
 
 Writes into --out: grasps.csv (one row per grasp, GT included), summary.json, table.md (the
 paper's Table 1 layout), per_category.md, tradeoff.png (Fig. 4) and renders/ (best and worst
@@ -50,7 +60,16 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--poses", type=int, default=2, help="resting poses per object (--objects)")
     p.add_argument("--views", type=int, default=3, help="camera views per pose (--objects)")
     p.add_argument("--data-config", help="BuildConfig YAML for --objects scenes (cameras, cloud)")
-    p.add_argument("--samples", type=int, default=1, help="grasps per scene (K)")
+    p.add_argument(
+        "--samples", type=int, default=1, help="grasps per scene scored by the metrics (K)"
+    )
+    p.add_argument(
+        "--diversity-samples",
+        type=int,
+        default=8,
+        help="grasps drawn per scene for the per-cloud diversity (default 8; 0 or 1: none); "
+        "only the first K are simulated",
+    )
     p.add_argument(
         "--guidance",
         choices=("none", "guided", "refined"),
@@ -121,6 +140,12 @@ def _check_args(args: argparse.Namespace) -> Path:
         check_input_file(_checkpoint_path(spec), what="checkpoint")
     if args.steps is not None and args.steps < 1:
         fail(f"--steps must be at least 1, got {args.steps}")
+    if args.samples < 1:
+        fail(f"--samples must be at least 1, got {args.samples}")
+    if args.diversity_samples < 0:
+        fail(f"--diversity-samples must be >= 0, got {args.diversity_samples}")
+    if args.eta is not None and args.eta < 0:
+        fail(f"--eta must be >= 0, got {args.eta}")
     for flag, folder in (("--objects", args.objects), ("--data", args.data)):
         if folder is not None and not Path(folder).is_dir():
             fail(f"{flag} {folder} is not a folder")
@@ -182,6 +207,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     options = EvalOptions(
         samples=args.samples,
+        diversity_samples=args.diversity_samples,
         sampling=sampling,
         batch_size=args.batch_size,
         seed=args.seed,

@@ -11,6 +11,21 @@ sampled and scored with ``s2hgrasp.metrics.score_grasps`` against the object mes
 scene's ``object_pose``, gravity along −(table normal) and the table plane for table
 penetration. The "GT" method scores the scene's own annotation with the same code.
 
+Per-cloud diversity (``EvalOptions.diversity_samples``, D = 8 by default; ``--diversity-samples``):
+each method draws max(K, D) grasps per scene in ONE batched ``sample_grasps`` call (guidance and
+refinement, when on, apply to all of them: they are the grasps a user would get), scores only the
+first K with the physics metrics (so the simulations do not grow with D), and measures the first
+D with ``s2hgrasp.metrics.cloud_diversity``: the RMS wrist distance from the cloud's mean wrist
+(wrist = the wrist joint J0(β) + T), the mean pairwise angle between the global orientations,
+σ²_axis / σ²_angle within the cloud, and the number of distinct grasps, where two grasps are
+the same when their wrists are within 2 cm AND their orientations within 30° (complete linkage,
+so every two members of a cluster meet both thresholds; ``SAME_WRIST``, ``SAME_ANGLE``). The
+numbers go into the record of the scene's grasp 0 (``cloud_*`` fields, cm / degrees); the
+report averages them over clouds and gives the share of clouds with at least 3 distinct grasps.
+D < 2 (or 1): no per-cloud diversity (the fields stay empty, the table prints "–"). Since the
+K scored grasps are the first of max(K, D) draws, the random stream differs from a run with
+D ≤ K: the scored grasps are other draws from the same distribution, not the same grasps.
+
 Sharding (``--shard K/N``): scenes are cut into consecutive batches of ``batch_size`` in a
 fixed order; shard K takes the batches b with b mod N = K, and batch b samples with a generator
 seeded by (seed, b), so the union of the shards equals the unsharded run grasp for grasp (for
@@ -50,6 +65,7 @@ __all__ = [
     "evaluate_annotations",
     "evaluate_model",
     "load_generator",
+    "per_cloud_diversity",
     "shard_batches",
     "shard_scenes",
 ]
@@ -65,7 +81,9 @@ ArchTrainConfig = TrainConfig
 class EvalOptions:
     """How grasps are generated and scored.
 
-    samples: K grasps per scene; sampling: solver, steps / η of diffusion models (None: the
+    samples: K grasps per scene scored with the physics metrics; diversity_samples: D, grasps
+    per scene drawn for the per-cloud diversity (module docstring; < 2: none); sampling: solver,
+    steps / η of diffusion models (None: the
     model's defaults) and physics guidance (default "none": the generators as trained; a
     method may override the mode, see :func:`split_method_spec`); batch_size: scenes per
     sampling batch (also the sharding unit);
@@ -75,6 +93,7 @@ class EvalOptions:
     """
 
     samples: int = 1
+    diversity_samples: int = 8
     sampling: SamplingConfig = dataclasses.field(default_factory=lambda: unguided_sampling())
     batch_size: int = 16
     seed: int = 0
@@ -87,12 +106,19 @@ class EvalOptions:
     def validate(self) -> None:
         if self.samples < 1:
             raise ValueError(f"--samples must be at least 1, got {self.samples}")
+        if self.diversity_samples < 0:
+            raise ValueError(f"--diversity-samples must be >= 0, got {self.diversity_samples}")
         if self.batch_size < 1:
             raise ValueError(f"batch size must be at least 1, got {self.batch_size}")
         k, n = self.shard
         if n < 1 or not 0 <= k < n:
             raise ValueError(f"shard {k}/{n}: need 0 <= K < N")
         self.sampling.validate()
+
+    @property
+    def draws(self) -> int:
+        """Grasps drawn per scene: max(K, D); the first K are scored, the first D measured."""
+        return max(self.samples, self.diversity_samples)
 
 
 def unguided_sampling() -> SamplingConfig:
@@ -173,7 +199,11 @@ class GraspRecord:
     the grasp among the scene's K; metric fields as ``GraspMetrics`` (None: not computed);
     hand: (61,) float the grasp, camera frame. fingers_in_contact: fingertips (distal
     phalanx zones) within 5 mm of the object. sample_seconds: wall time of sampling its batch
-    divided by the batch's grasps (None for annotations).
+    divided by the batch's drawn grasps (None for annotations). cloud_*: the per-cloud
+    diversity of its scene's D drawn grasps (module docstring), on the record of grasp 0 only
+    (None elsewhere and when D < 2): cloud_samples D, cloud_wrist_spread_cm, cloud_rotation_deg
+    (mean pairwise angle), cloud_axis_var / cloud_angle_var (σ² within the cloud, raw),
+    cloud_distinct (distinct grasps).
     """
 
     method: str
@@ -193,6 +223,21 @@ class GraspRecord:
     hand: np.ndarray
     fingers_in_contact: int | None = None
     sample_seconds: float | None = None
+    cloud_samples: int | None = None
+    cloud_wrist_spread_cm: float | None = None
+    cloud_rotation_deg: float | None = None
+    cloud_axis_var: float | None = None
+    cloud_angle_var: float | None = None
+    cloud_distinct: int | None = None
+
+    def set_cloud(self, d: Any, *, samples: int) -> None:
+        """Store ``d`` (a ``CloudDiversity`` of ``samples`` grasps) in the cloud_* fields."""
+        self.cloud_samples = int(samples)
+        self.cloud_wrist_spread_cm = 100.0 * float(d.wrist_spread)
+        self.cloud_rotation_deg = math.degrees(float(d.rotation_spread))
+        self.cloud_axis_var = float(d.axis_var)
+        self.cloud_angle_var = float(d.angle_var)
+        self.cloud_distinct = int(d.distinct)
 
     def metrics(self) -> GraspMetrics:
         return GraspMetrics(
@@ -455,6 +500,33 @@ def _hand_vertices(hand: nn.Module, H: np.ndarray, *, chunk: int = 256) -> np.nd
     return np.concatenate(out) if out else np.zeros((0, 0, 3))
 
 
+def per_cloud_diversity(*, hands: np.ndarray, hand: nn.Module) -> list[Any]:
+    """The per-cloud diversity of each scene's grasps (module docstring).
+
+    hands: (S, D, 61) float, camera frame; hand: the hand layer (for the wrist joint J0(β)).
+    Returns S ``s2hgrasp.metrics.CloudDiversity``, wrists J0(β) + T in metres.
+    """
+    from s2hgrasp.hand.params import BETAS, GLOBAL_ORIENT, TRANSL
+    from s2hgrasp.metrics import cloud_diversity
+
+    S, D = hands.shape[:2]
+    if S == 0:
+        return []
+    flat = np.asarray(hands, dtype=np.float64).reshape(S * D, HAND_DIM)
+    dtype = next((t.dtype for t in hand.buffers() if t.is_floating_point()), torch.float32)
+    device = next((t.device for t in hand.buffers()), torch.device("cpu"))
+    with torch.no_grad():
+        betas = torch.as_tensor(flat[:, BETAS], dtype=dtype, device=device)
+        j0 = hand.rest_joints(betas)[:, 0].double().cpu().numpy()  # (S·D, 3)
+    wrist = (j0 + flat[:, TRANSL]).reshape(S, D, 3)
+    orient = flat[:, GLOBAL_ORIENT].reshape(S, D, 3)
+    pose = flat[:, HAND_POSE].reshape(S, D, 45)
+    return [
+        cloud_diversity(wrist=wrist[s], global_orient=orient[s], hand_pose=pose[s])
+        for s in range(S)
+    ]
+
+
 class _MeshArrays(NamedTuple):
     vertices: np.ndarray  # (V, 3) float64, object frame
     faces: np.ndarray  # (F, 3) int64
@@ -572,6 +644,9 @@ def evaluate_model(
     Sampling is ``s2hgrasp.sampling.sample_grasps`` (the same path as ``scripts/sample.py``),
     given the scenes' clouds and point labels (as every network may use them), never their
     table plane, mesh or annotation: guidance fits its plane to the labelled table points.
+    Each scene gets ``options.draws`` grasps in one call; the first ``options.samples`` are
+    scored, the first ``options.diversity_samples`` (≥ 2) give the per-cloud diversity stored
+    on the scene's grasp-0 record.
     batches: this shard's scenes as ``shard_scenes`` returns them (read once and shared by
     every method); None reads them here. sampling: this method's settings (None:
     ``options.sampling``).
@@ -586,7 +661,9 @@ def evaluate_model(
     batches = shard_scenes(scene_set, options) if batches is None else batches
     all_scenes: list[EvalScene] = []
     all_hands: list[np.ndarray] = []
+    clouds: list[Any] = []  # per scene: CloudDiversity of its D draws (D >= 2)
     seconds: list[float] = []  # per grasp, one entry per scene
+    K, D = options.samples, options.diversity_samples
     for b, scenes in tqdm(batches, desc=f"sample {method}", disable=not options.progress):
         if not scenes:
             continue
@@ -597,13 +674,16 @@ def evaluate_model(
         hands = sample_grasps(
             model,
             points,
-            num_grasps=options.samples,
+            num_grasps=options.draws,
             config=sampling,
             generator=gen,
             point_labels=labels,
-        ).hand  # (B, K, 61)
-        all_hands.append(hands.double().cpu().numpy())
-        per_grasp = (time.perf_counter() - start) / (len(scenes) * options.samples)
+        ).hand  # (B, max(K, D), 61)
+        per_grasp = (time.perf_counter() - start) / (len(scenes) * options.draws)
+        drawn = hands.double().cpu().numpy()
+        all_hands.append(drawn[:, :K])
+        if D >= 2:
+            clouds += per_cloud_diversity(hands=drawn[:, :D], hand=model.hand)
         all_scenes += scenes
         seconds += [per_grasp] * len(scenes)
     if not all_scenes:
@@ -617,8 +697,11 @@ def evaluate_model(
         options=options,
     )
     by_scene = {s.scene: t for s, t in zip(all_scenes, seconds, strict=True)}
+    cloud_of = {s.scene: d for s, d in zip(all_scenes, clouds, strict=True)} if clouds else {}
     for r in records:
         r.sample_seconds = by_scene[r.scene]
+        if r.grasp == 0 and r.scene in cloud_of:
+            r.set_cloud(cloud_of[r.scene], samples=D)
     return records
 
 

@@ -8,6 +8,12 @@ voxel penetration volume (cm³), simulation displacement mean and standard devia
 intersection volume of the two meshes and the table penetration. Means are over the grasps
 that have the metric; diversity is over all grasps of a method (all scenes, all K).
 
+Per-cloud diversity (``s2hgrasp.engine.evaluate``: D grasps drawn per scene, 8 by default):
+the means over clouds of the wrist spread (cm), the mean pairwise rotation angle (degrees),
+σ²_axis / σ²_angle within the cloud (×10⁻²) and the number of distinct grasps (2 cm / 30°,
+complete linkage), and the share of clouds with at least 3 distinct grasps. NaN ("–") when
+the run drew fewer than 2 grasps per cloud.
+
 Table layout (the paper's Table 1): one row per metric, one column per method, "GT" first
 when the scenes carry annotations.
 """
@@ -60,17 +66,32 @@ _METRIC_FIELDS = (
     "fingers_in_contact",
     "sample_seconds",
 )
+# Per-cloud diversity, on the record of each scene's grasp 0 (GraspRecord.cloud_*).
+_CLOUD_FIELDS = (
+    "cloud_samples",
+    "cloud_wrist_spread_cm",
+    "cloud_rotation_deg",
+    "cloud_axis_var",
+    "cloud_angle_var",
+    "cloud_distinct",
+)
 _KEY_FIELDS = ("method", "scene", "grasp", "object_id", "category", "pose_id", "view_id",
                "sample_index")  # fmt: skip
 HAND_COLUMNS = tuple(f"hand_{i:02d}" for i in range(HAND_DIM))
-CSV_COLUMNS = (*_KEY_FIELDS, *_METRIC_FIELDS, *HAND_COLUMNS)
+CSV_COLUMNS = (*_KEY_FIELDS, *_METRIC_FIELDS, *_CLOUD_FIELDS, *HAND_COLUMNS)
+# Before per-cloud diversity; still read (the cloud_* fields stay empty).
+_CSV_COLUMNS_NO_CLOUD = (*_KEY_FIELDS, *_METRIC_FIELDS, *HAND_COLUMNS)
 
 
 @dataclasses.dataclass
 class MethodSummary:
     """Table numbers of one method (or one method on one category). NaN: not computed.
 
-    diversity_*_var are the raw variances (the table prints them ×10⁻²).
+    diversity_*_var are the raw variances (the table prints them ×10⁻²). cloud_*: per-cloud
+    diversity (module docstring) over ``num_clouds`` clouds of ``cloud_samples`` grasps each
+    (0 / NaN: not measured): cloud_wrist_spread_cm, cloud_rotation_deg, cloud_axis_var /
+    cloud_angle_var (raw), cloud_distinct (mean distinct grasps), cloud_distinct3_percent
+    (clouds with ≥ 3 distinct grasps).
     """
 
     method: str
@@ -88,6 +109,39 @@ class MethodSummary:
     fingertips3_percent: float = math.nan
     table_clear_percent: float = math.nan
     seconds_per_grasp: float = math.nan
+    num_clouds: int = 0
+    cloud_samples: float = math.nan
+    cloud_wrist_spread_cm: float = math.nan
+    cloud_rotation_deg: float = math.nan
+    cloud_axis_var: float = math.nan
+    cloud_angle_var: float = math.nan
+    cloud_distinct: float = math.nan
+    cloud_distinct3_percent: float = math.nan
+
+
+def _cloud_summary(records: Sequence[GraspRecord]) -> dict[str, Any]:
+    """The cloud_* fields of :class:`MethodSummary`: means over the records that carry them
+    (one per cloud)."""
+    from s2hgrasp.metrics.diversity import MIN_DISTINCT
+
+    mine = [r for r in records if r.cloud_samples is not None and r.cloud_distinct is not None]
+    if not mine:
+        return {}
+
+    def mean(name: str) -> float:
+        return float(np.mean([float(getattr(r, name)) for r in mine]))
+
+    distinct = np.asarray([r.cloud_distinct for r in mine])
+    return {
+        "num_clouds": len(mine),
+        "cloud_samples": mean("cloud_samples"),
+        "cloud_wrist_spread_cm": mean("cloud_wrist_spread_cm"),
+        "cloud_rotation_deg": mean("cloud_rotation_deg"),
+        "cloud_axis_var": mean("cloud_axis_var"),
+        "cloud_angle_var": mean("cloud_angle_var"),
+        "cloud_distinct": float(distinct.mean()),
+        "cloud_distinct3_percent": 100.0 * float(np.mean(distinct >= MIN_DISTINCT)),
+    }
 
 
 def summarize_records(method: str, records: Sequence[GraspRecord]) -> MethodSummary:
@@ -119,6 +173,7 @@ def summarize_records(method: str, records: Sequence[GraspRecord]) -> MethodSumm
         table_penetration_cm=s["table_penetration_cm_mean"],
         diversity_axis_var=div.axis_var,
         diversity_angle_var=div.angle_var,
+        **_cloud_summary(records),
     )
 
 
@@ -157,6 +212,13 @@ TABLE_ROWS: tuple[tuple[str, str, str, str, float], ...] = (
     ("Contact", "Ratio (%) ↑", "contact_ratio_percent", "{:.2f}", 1.0),
     ("Diversity (σ²)", "Axis (10⁻²) ↑", "diversity_axis_var", "{:.2f}", 100.0),
     ("", "Angle (10⁻²) ↑", "diversity_angle_var", "{:.2f}", 100.0),
+    ("Per-cloud diversity", "Grasps drawn per cloud", "cloud_samples", "{:.0f}", 1.0),
+    ("", "Wrist spread (cm) ↑", "cloud_wrist_spread_cm", "{:.2f}", 1.0),
+    ("", "Pairwise rotation (°) ↑", "cloud_rotation_deg", "{:.1f}", 1.0),
+    ("", "In-cloud σ² axis (10⁻²) ↑", "cloud_axis_var", "{:.2f}", 100.0),
+    ("", "In-cloud σ² angle (10⁻²) ↑", "cloud_angle_var", "{:.2f}", 100.0),
+    ("", "Distinct grasps (2 cm / 30°) ↑", "cloud_distinct", "{:.2f}", 1.0),
+    ("", "Clouds with ≥ 3 distinct (%) ↑", "cloud_distinct3_percent", "{:.1f}", 1.0),
     ("Extras", "Intersection volume (cm³) ↓", "intersection_volume_cm3", "{:.2f}", 1.0),
     ("", "Table penetration (cm) ↓", "table_penetration_cm", "{:.2f}", 1.0),
     ("", "Table-clear, ≤ 5 mm below (%) ↑", "table_clear_percent", "{:.1f}", 1.0),
@@ -229,7 +291,7 @@ def records_csv(records: Sequence[GraspRecord]) -> str:
     writer = csv.writer(buf, lineterminator="\n")
     writer.writerow(CSV_COLUMNS)
     for r in records:
-        row = [_fmt(getattr(r, k)) for k in (*_KEY_FIELDS, *_METRIC_FIELDS)]
+        row = [_fmt(getattr(r, k)) for k in (*_KEY_FIELDS, *_METRIC_FIELDS, *_CLOUD_FIELDS)]
         row += [repr(float(x)) for x in np.asarray(r.hand, dtype=np.float32)]
         writer.writerow(row)
     return buf.getvalue()
@@ -245,6 +307,16 @@ def _opt_float(text: str) -> float | None:
     return None if text == "" else float(text)
 
 
+def _opt_int(text: str | None) -> int | None:
+    return None if text is None or text == "" else int(text)
+
+
+def _cloud_fields(row: dict[str, str]) -> dict[str, Any]:
+    """The cloud_* fields of a CSV row (None when empty or when the CSV predates them)."""
+    ints = ("cloud_samples", "cloud_distinct")
+    return {k: (_opt_int if k in ints else _opt_float)(row.get(k) or "") for k in _CLOUD_FIELDS}
+
+
 def read_records_csv(path: str | Path) -> list[GraspRecord]:
     """Read a per-grasp CSV written by :func:`write_records_csv` (one-line ValueError if not)."""
     path = Path(path)
@@ -252,7 +324,8 @@ def read_records_csv(path: str | Path) -> list[GraspRecord]:
         raise ValueError(f"grasp CSV {path} does not exist")
     with path.open(newline="") as fh:
         reader = csv.DictReader(fh)
-        if tuple(reader.fieldnames or ()) != CSV_COLUMNS:
+        header = tuple(reader.fieldnames or ())
+        if header not in (CSV_COLUMNS, _CSV_COLUMNS_NO_CLOUD):
             raise ValueError(f"{path} is not an s2hgrasp evaluation CSV (unexpected header)")
         out = []
         try:
@@ -277,6 +350,7 @@ def read_records_csv(path: str | Path) -> list[GraspRecord]:
                         if row["fingers_in_contact"] == ""
                         else int(row["fingers_in_contact"]),
                         sample_seconds=_opt_float(row["sample_seconds"]),
+                        **_cloud_fields(row),
                         hand=np.array([float(row[c]) for c in HAND_COLUMNS], dtype=np.float32),
                     )
                 )

@@ -10,8 +10,11 @@ rotation has no axis; its axis is taken as the zero vector.
 different grasps of the same scene, or one grasp K times?): the wrist spread, the mean pairwise
 angle between the hands' global orientations, σ²_axis / σ²_angle within the cloud, and the
 number of distinct grasps — clusters under complete linkage where two grasps are "the same"
-when their wrists are within ``same_wrist`` (2 cm) AND their orientations within
-``same_angle`` (30°) of each other.
+when their wrists are within ``same_wrist`` (2 cm, ``SAME_WRIST``) AND their orientations
+within ``same_angle`` (30°, ``SAME_ANGLE``) of each other. Complete linkage means every two
+members of one cluster satisfy both thresholds, so a chain of small steps never merges two
+far-apart grasps. Evaluation and ``scripts/sample.py`` also report whether a cloud has at
+least ``MIN_DISTINCT`` (3) distinct grasps.
 """
 
 from __future__ import annotations
@@ -24,6 +27,12 @@ from scipy.spatial.distance import pdist
 from scipy.spatial.transform import Rotation
 
 NUM_FINGER_JOINTS = 15
+SAME_WRIST = 0.02
+"""metres: wrists closer than this (and orientations within ``SAME_ANGLE``) are one grasp."""
+SAME_ANGLE = float(np.deg2rad(30.0))
+"""radians: orientations closer than this (and wrists within ``SAME_WRIST``) are one grasp."""
+MIN_DISTINCT = 3
+"""A cloud "has diverse grasps" when at least this many of its K are distinct."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -70,8 +79,8 @@ def cloud_diversity(
     wrist: np.ndarray,
     global_orient: np.ndarray,
     hand_pose: np.ndarray,
-    same_wrist: float = 0.02,
-    same_angle: float = float(np.deg2rad(30.0)),
+    same_wrist: float = SAME_WRIST,
+    same_angle: float = SAME_ANGLE,
 ) -> CloudDiversity:
     """Diversity of the K grasps of one cloud.
 

@@ -476,3 +476,97 @@ def test_target_checks_follow_the_issue():
     assert targets_markdown(checks).count("\n") == len(checks) + 2
     with pytest.raises(ValueError, match="no column"):
         check_targets(s, {"ours": "S2HGrasp"})
+
+
+def test_per_cloud_diversity_measures_the_drawn_grasps(full_run, checkpoints, hand):
+    """The D = 8 draws of each scene are redrawn with the batch's seed: the scored grasps are
+    their first K, and the per-cloud numbers equal ``cloud_diversity`` with the wrist taken
+    from the skinned hand (an independent path to J0(β) + T)."""
+    from s2hgrasp.engine.evaluate import _batch_seed, load_generator, shard_scenes
+    from s2hgrasp.engine.report import TABLE_ROWS
+    from s2hgrasp.hand.params import GLOBAL_ORIENT
+    from s2hgrasp.metrics import cloud_diversity
+    from s2hgrasp.sampling import sample_grasps
+
+    _, out, scenes = full_run
+    D, K = OPTIONS.diversity_samples, OPTIONS.samples
+    assert D == 8 and K == 2
+    records = [r for r in read_records_csv(out / "grasps.csv") if r.method == "ours"]
+    model, _ = load_generator(checkpoints[1])
+    expect = {}
+    for b, part in shard_scenes(scenes, OPTIONS):
+        gen = torch.Generator().manual_seed(_batch_seed(OPTIONS.seed, b))
+        H = sample_grasps(
+            model,
+            torch.as_tensor(np.stack([s.points for s in part])),
+            num_grasps=D,
+            config=OPTIONS.sampling,
+            generator=gen,
+            point_labels=torch.as_tensor(np.stack([s.point_labels for s in part])),
+        ).hand
+        for s, h in zip(part, H, strict=True):
+            wrist = hand.forward_vector(h.float()).joints[:, 0].double().numpy()
+            h = h.double().numpy()
+            d = cloud_diversity(
+                wrist=wrist, global_orient=h[:, GLOBAL_ORIENT], hand_pose=h[:, 10:55]
+            )
+            expect[s.scene] = (h, d)
+    assert len(expect) == len(scenes)
+    for r in records:
+        h, d = expect[r.scene]
+        assert np.allclose(r.hand, h[r.grasp], atol=1e-6)  # the scored grasps: the first K
+        if r.grasp != 0:
+            assert r.cloud_samples is None and r.cloud_distinct is None
+            continue
+        assert r.cloud_samples == D and r.cloud_distinct == d.distinct
+        assert r.cloud_wrist_spread_cm == pytest.approx(100 * d.wrist_spread, abs=1e-4)
+        assert r.cloud_rotation_deg == pytest.approx(np.degrees(d.rotation_spread), abs=1e-4)
+        assert r.cloud_axis_var == pytest.approx(d.axis_var, rel=1e-5)
+        assert r.cloud_angle_var == pytest.approx(d.angle_var, rel=1e-5)
+    summary = json.loads((out / "summary.json").read_text())["methods"]
+    ours = summary["ours"]
+    firsts = [expect[s][1] for s in expect]
+    assert ours["num_clouds"] == len(scenes) and ours["cloud_samples"] == D
+    assert ours["cloud_distinct"] == pytest.approx(np.mean([d.distinct for d in firsts]))
+    assert ours["cloud_distinct3_percent"] == pytest.approx(
+        100 * np.mean([d.distinct >= 3 for d in firsts])
+    )
+    assert ours["cloud_wrist_spread_cm"] == pytest.approx(
+        100 * np.mean([d.wrist_spread for d in firsts]), abs=1e-4
+    )
+    # The annotations have one grasp per scene: no per-cloud numbers, "–" in the table.
+    assert summary[GT_METHOD]["num_clouds"] == 0 and summary[GT_METHOD]["cloud_distinct"] is None
+    row = next(
+        line for line in (out / "table.md").read_text().splitlines() if "Distinct grasps" in line
+    )
+    assert row.split("|")[3].strip() == "–"
+    assert any(key == "cloud_distinct3_percent" for _, _, key, _, _ in TABLE_ROWS)
+
+
+def test_without_diversity_samples_sampling_is_as_before(checkpoints, tiny_root):
+    """D <= K: K draws, exactly those of sampling K grasps; no per-cloud numbers, no crash."""
+    from s2hgrasp.engine.evaluate import _batch_seed, evaluate_model, load_generator
+    from s2hgrasp.engine.report import summarize_records, table_markdown
+    from s2hgrasp.sampling import sample_grasps
+
+    scenes = DatasetScenes(root=tiny_root, split="view", max_scenes=2)
+    options = dataclasses.replace(OPTIONS, samples=1, diversity_samples=1, metrics=("contact",))
+    model, _ = load_generator(checkpoints[1])
+    records = evaluate_model(method="ours", model=model, scene_set=scenes, options=options)
+    part = [scenes.scene(i) for i in range(len(scenes))]
+    H = sample_grasps(
+        model,
+        torch.as_tensor(np.stack([s.points for s in part])),
+        num_grasps=1,
+        config=options.sampling,
+        generator=torch.Generator().manual_seed(_batch_seed(options.seed, 0)),
+        point_labels=torch.as_tensor(np.stack([s.point_labels for s in part])),
+    ).hand
+    assert len(records) == 2
+    for r in records:
+        assert np.array_equal(r.hand, H[r.scene, 0].numpy())
+        assert r.cloud_samples is None
+    s = summarize_records("ours", records)
+    assert s.num_clouds == 0 and np.isnan(s.cloud_distinct) and np.isnan(s.cloud_wrist_spread_cm)
+    table = table_markdown({"ours": s})
+    assert "|  | Distinct grasps (2 cm / 30°) ↑ | – |" in table
