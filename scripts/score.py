@@ -17,6 +17,8 @@ import json
 import sys
 from pathlib import Path
 
+from s2hgrasp.cli import fail, main_wrapper
+
 
 def _floats(text: str, count: int, name: str) -> list[float]:
     try:
@@ -24,16 +26,11 @@ def _floats(text: str, count: int, name: str) -> list[float]:
     except ValueError:
         values = []
     if len(values) != count:
-        raise ValueError(f"--{name} needs {count} comma-separated numbers, got {text!r}")
+        fail(f"--{name} needs {count} comma-separated numbers, got {text!r}")
     return values
 
 
-def _fail(exc: Exception) -> int:
-    message = " ".join(str(exc).split())  # one line, whatever the library wrote
-    print(f"score.py: error: {message}", file=sys.stderr)
-    return 2
-
-
+@main_wrapper("score.py", extra=(TypeError, RuntimeError))
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("hand_mesh", help="closed hand mesh file (.obj, .ply, .stl, ...)")
@@ -42,50 +39,45 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--plane", help="table plane A,B,C,D: Ax+By+Cz+D=0, normal up")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     args = parser.parse_args(argv)
-    try:  # everything that needs no heavy import first
-        gravity = _floats(args.gravity, 3, "gravity") if args.gravity else None
-        plane = _floats(args.plane, 4, "plane") if args.plane else None
-        for path, what in ((args.hand_mesh, "hand mesh"), (args.object_mesh, "object mesh")):
-            if not Path(path).is_file():
-                raise ValueError(f"{what} file not found: {path}")
-    except ValueError as exc:
-        return _fail(exc)
+    # everything that needs no heavy import first
+    gravity = _floats(args.gravity, 3, "gravity") if args.gravity else None
+    plane = _floats(args.plane, 4, "plane") if args.plane else None
+    for path, what in ((args.hand_mesh, "hand mesh"), (args.object_mesh, "object mesh")):
+        if not Path(path).is_file():
+            fail(f"{what} file not found: {path}")
 
     import numpy as np
 
     from s2hgrasp.metrics import check_metres, load_watertight_mesh, score_grasp
     from s2hgrasp.metrics.scorer import HAND_MAX_DIAGONAL_M, OBJECT_MAX_DIAGONAL_M
 
-    try:
-        hand = load_watertight_mesh(args.hand_mesh, what="hand mesh")
-        obj = load_watertight_mesh(args.object_mesh, what="object mesh")
-        check_metres(
-            vertices=hand.vertices,
-            max_diagonal_m=HAND_MAX_DIAGONAL_M,
-            what=f"hand mesh {args.hand_mesh}",
+    hand = load_watertight_mesh(args.hand_mesh, what="hand mesh")
+    obj = load_watertight_mesh(args.object_mesh, what="object mesh")
+    check_metres(
+        vertices=hand.vertices,
+        max_diagonal_m=HAND_MAX_DIAGONAL_M,
+        what=f"hand mesh {args.hand_mesh}",
+    )
+    check_metres(
+        vertices=obj.vertices,
+        max_diagonal_m=OBJECT_MAX_DIAGONAL_M,
+        what=f"object mesh {args.object_mesh}",
+    )
+    if hand.vertices.shape == obj.vertices.shape and np.allclose(
+        hand.vertices, obj.vertices, rtol=0.0, atol=1e-9
+    ):
+        print(
+            "score.py: warning: the hand and object meshes have the same vertices"
+            " (the same mesh twice?); scoring it against itself",
+            file=sys.stderr,
         )
-        check_metres(
-            vertices=obj.vertices,
-            max_diagonal_m=OBJECT_MAX_DIAGONAL_M,
-            what=f"object mesh {args.object_mesh}",
-        )
-        if hand.vertices.shape == obj.vertices.shape and np.allclose(
-            hand.vertices, obj.vertices, rtol=0.0, atol=1e-9
-        ):
-            print(
-                "score.py: warning: the hand and object meshes have the same vertices"
-                " (the same mesh twice?); scoring it against itself",
-                file=sys.stderr,
-            )
-        result = score_grasp(
-            hand_vertices=hand.vertices,
-            hand_faces=hand.faces,
-            obj=obj,
-            gravity=gravity,
-            plane=plane,
-        ).to_dict()
-    except (ValueError, TypeError, RuntimeError) as exc:
-        return _fail(exc)
+    result = score_grasp(
+        hand_vertices=hand.vertices,
+        hand_faces=hand.faces,
+        obj=obj,
+        gravity=gravity,
+        plane=plane,
+    ).to_dict()
     result.pop("fingers_in_contact")  # needs per-vertex finger labels, which a mesh file lacks
     if args.json:
         print(json.dumps(result))
