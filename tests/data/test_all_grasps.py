@@ -52,7 +52,7 @@ def test_hand_all_holds_every_table_clear_grasp_chosen_first(built, boxes, hand)
 
 
 def test_all_mode_draws_each_stored_grasp_and_is_deterministic(tmp_path):
-    from s2hgrasp.data.bench import synthetic_dataset
+    from s2hgrasp.data.synthetic import synthetic_dataset
 
     root = synthetic_dataset(root=tmp_path / "ds", n_samples=40, n_points=8, n_full=4, n_objects=2)
     closest = S2HGDataset(root=root)

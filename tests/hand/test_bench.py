@@ -1,19 +1,28 @@
-"""The hand benchmark helpers (a smoke test of the table, not a timing test)."""
+"""scripts/bench_hand.py: its timing helpers (a smoke test of the table, not a timing test)."""
 
 from __future__ import annotations
 
+import importlib.util
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 
-from s2hgrasp.hand.bench import benchmark_forward, format_table
-
 _SCRIPT = Path(__file__).resolve().parents[2] / "scripts" / "bench_hand.py"
 
 
+def _bench():
+    spec = importlib.util.spec_from_file_location("bench_hand_script", _SCRIPT)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # for its dataclass
+    spec.loader.exec_module(module)
+    return module
+
+
 def test_benchmark_rows_and_table(synthetic_hand):
+    bench = _bench()
+    benchmark_forward, format_table = bench.benchmark_forward, bench.format_table
     rows = benchmark_forward(synthetic_hand, batch_sizes=(1, 3), min_seconds=0.0, min_calls=2)
     assert [r.batch_size for r in rows] == [1, 3]
     for r in rows:

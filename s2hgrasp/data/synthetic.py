@@ -1,23 +1,19 @@
-"""Load-speed benchmark of the torch Dataset (goal: ≥ 2,000 samples/s on 2 cores, 10k samples).
+"""A synthetic dataset in the real on-disk format, for tests and ``scripts/bench_dataset.py``.
 
-``synthetic_dataset`` writes random arrays in the real on-disk format (so it measures the
-format and the loader, not the builder); ``bench_loader`` times full passes in random order
-through a DataLoader with ``collate_samples``.
+``synthetic_dataset`` writes random arrays (and a grasp pool of 1–8 grasps per sample) with
+``s2hgrasp.data.storage.write_arrays``, so it exercises the format and the loader, not the
+builder: the numbers are noise, the shapes, dtypes and index files are those of a real build.
 """
 
 from __future__ import annotations
 
-import dataclasses
-import time
 from pathlib import Path
 
 import numpy as np
-from torch.utils.data import DataLoader
 
-from s2hgrasp.data.dataset import S2HGDataset, collate_samples
 from s2hgrasp.data.storage import ObjectEntry, write_arrays
 
-__all__ = ["LoadSpeed", "bench_loader", "synthetic_dataset"]
+__all__ = ["synthetic_dataset"]
 
 
 def synthetic_dataset(
@@ -65,58 +61,3 @@ def synthetic_dataset(
         hand_all_offsets=offsets,
     )
     return Path(root)
-
-
-@dataclasses.dataclass(frozen=True)
-class LoadSpeed:
-    """One timed configuration: samples per second over ``epochs`` shuffled passes."""
-
-    workers: int
-    grasps: str
-    batch_size: int
-    samples: int
-    seconds: float
-
-    @property
-    def samples_per_second(self) -> float:
-        return self.samples / self.seconds
-
-
-def bench_loader(
-    *,
-    root: str | Path,
-    batch_size: int = 60,
-    workers: int = 0,
-    epochs: int = 1,
-    seed: int = 0,
-    grasps: str = "closest",
-) -> LoadSpeed:
-    """Time ``epochs`` shuffled passes through the whole dataset at ``root``."""
-    import torch
-
-    ds = S2HGDataset(root=root, grasps=grasps)  # type: ignore[arg-type]
-    g = torch.Generator().manual_seed(seed)
-    loader = DataLoader(
-        ds,
-        batch_size=batch_size,
-        shuffle=True,
-        num_workers=workers,
-        collate_fn=collate_samples,
-        generator=g,
-        persistent_workers=workers > 0,
-    )
-    # One warm-up batch (page cache, worker start-up) is not counted.
-    it = iter(loader)
-    next(it)
-    start = time.perf_counter()
-    n = 0
-    for _ in range(epochs):
-        for batch in loader:
-            n += len(batch)
-    return LoadSpeed(
-        workers=workers,
-        grasps=grasps,
-        batch_size=batch_size,
-        samples=n,
-        seconds=time.perf_counter() - start,
-    )
