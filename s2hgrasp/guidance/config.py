@@ -22,11 +22,18 @@ The energy (``s2hgrasp.guidance.energy``) sees only the input cloud: object poin
 ones, or those more than ``object_height`` above the table plane), the model's completion, and a
 table plane (the caller's, a fit to the labelled table points, or the model's regressed plane).
 A scene with fewer than ``min_object_points`` object points is sampled without guidance.
+
+Diversity: ``weights.repulsion`` (0, off, by default) adds a repulsive kernel between the K
+grasps of one scene (their wrists, scale ``weights.repulsion_wrist`` = 3 cm, and orientations,
+``weights.repulsion_angle`` = 30°; ``s2hgrasp.guidance.energy``) to the energy of both the
+guided steps and refinement, e.g. ``sampling.guidance.weights.repulsion=1.0`` on sample.py.
+Grasps of different scenes never interact; with the weight 0 nothing changes, bit for bit.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 from typing import Literal
 
 from s2hgrasp.guidance.energy import EnergyWeights
@@ -103,5 +110,12 @@ class GuidanceConfig:
         for name in ("refine_steps", "vertex_samples"):
             if getattr(self, name) < 0:
                 raise ValueError(f"guidance {name} must be >= 0, got {getattr(self, name)}")
+        w = self.weights
+        if w.repulsion < 0 or w.repulsion_wrist <= 0 or not 0 < w.repulsion_angle <= math.pi:
+            raise ValueError(
+                "guidance weights.repulsion must be >= 0, repulsion_wrist > 0 and "
+                f"repulsion_angle in (0, π], got {w.repulsion}, {w.repulsion_wrist}, "
+                f"{w.repulsion_angle}"
+            )
         if self.surface_points < 16 or self.min_object_points < 3:
             raise ValueError("guidance surface_points must be >= 16 and min_object_points >= 3")

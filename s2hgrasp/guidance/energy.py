@@ -26,6 +26,17 @@ Terms (each (B, K): B scenes, K hands per scene; camera-frame metres):
   different fingers closer than ``self_distance`` (default 1.5 cm, about one finger
   thickness: adjacent fingers of the flat hand are 2 cm apart), Σ (self_distance − d)²;
   pairs already closer than that in the rest pose are never counted.
+- ``repulsion`` (weight 0, off, by default): between the K hands of ONE scene, so that its
+  samples spread over different grasps (the repulsive kernel of Stein-style particle guidance,
+  Corso et al. ICLR 2024, on the hands' poses). For grasps i, j of a scene, with wrists
+  w = J0(β) + T (β held fixed: the term moves T and R, never the shape) and rotations R,
+  k_ij = exp(−½ [(‖w_i − w_j‖ / s_w)² + (δ_ij / s_R)²]), δ_ij = ‖R_i − R_j‖_F / √2
+  = 2 sin(θ_ij / 2) (θ_ij the angle of R_iᵀR_j; δ ≈ θ for small angles, and unlike θ it is
+  smooth at 0), s_w = ``repulsion_wrist`` (3 cm), s_R = 2 sin(``repulsion_angle`` / 2) (30°).
+  Grasp i's term is ½ Σ_{j≠i} k_ij, so the batch sum is Σ_{i<j} k_ij and its gradient moves
+  each wrist away from its neighbours: ∂/∂w_i = −Σ_j k_ij (w_i − w_j) / s_w². Hands of
+  different scenes never interact. Exactly coincident hands have a zero gradient (symmetry);
+  sampled hands never coincide exactly.
 
 Signed distance here is to a point sample, so its magnitude is accurate to about the sample
 spacing (a few mm for 2048 points on a hand-sized object). Measured against procedural meshes
@@ -54,7 +65,8 @@ from s2hgrasp.geometry.knn import (
     knn_points,
 )
 from s2hgrasp.grasps import energy as synth_energy
-from s2hgrasp.hand.params import HAND_DIM, HAND_POSE
+from s2hgrasp.hand.lbs import axis_angle_to_matrix
+from s2hgrasp.hand.params import BETAS, GLOBAL_ORIENT, HAND_DIM, HAND_POSE, TRANSL
 
 __all__ = [
     "ObjectSurface",
@@ -68,6 +80,7 @@ __all__ = [
     "table_energy",
     "joint_limit_energy",
     "self_penetration_energy",
+    "repulsion_energy",
     "sheet_offsets",
     "grasp_energy",
     "pull_vertex_ids",
@@ -128,6 +141,10 @@ class EnergyWeights:
     table_margin: metres; vertices closer than this to the table (or below it) are penalised.
     self_distance: metres; skeleton points of different fingers closer than this collide.
     max_depth: metres; vertices farther than this from every object point are never inside.
+    repulsion: weight of the repulsion between the K hands of a scene (0: off, the default;
+    its unit is the kernel's, 0..1 per pair). repulsion_wrist: metres, the kernel's wrist
+    scale s_w; repulsion_angle: radians, the orientation angle that gives the kernel's
+    rotation scale s_R = 2 sin(angle / 2) (module docstring).
     """
 
     penetration: float = 1.0
@@ -139,11 +156,15 @@ class EnergyWeights:
     table_margin: float = 0.0
     self_distance: float = 0.015
     max_depth: float = 0.03
+    repulsion: float = 0.0
+    repulsion_wrist: float = 0.03
+    repulsion_angle: float = 0.5235987755982988  # 30°
 
 
 @dataclasses.dataclass(frozen=True)
 class EnergyTerms:
-    """Every term of :func:`grasp_energy`, (B, K) each, and their weighted sum ``total``."""
+    """Every term of :func:`grasp_energy`, (B, K) each, and their weighted sum ``total``.
+    repulsion: zeros when its weight is 0 (then it is not computed and not added)."""
 
     penetration: Tensor
     surface_pull: Tensor
@@ -151,6 +172,7 @@ class EnergyTerms:
     joint_limits: Tensor
     self_penetration: Tensor
     total: Tensor
+    repulsion: Tensor
 
 
 # ----------------------------------------------------------------------------------------------
@@ -593,6 +615,46 @@ def self_penetration_energy(
     return torch.relu(distance - gap).square().sum(-1).view(B, K)
 
 
+def repulsion_energy(
+    wrist: Tensor, global_orient: Tensor, *, wrist_scale: float, angle_scale: float
+) -> Tensor:
+    """Repulsion between the K hands of each scene (module docstring).
+
+    wrist: (B, K, 3) float wrist-joint positions, metres; global_orient: (B, K, 3) axis-angle
+    orientations; wrist_scale: metres (s_w); angle_scale: radians (s_R = 2 sin(angle / 2)).
+    Returns (B, K): ½ Σ_{j≠i} k_ij per hand, differentiable in both inputs; 0 for K = 1.
+    """
+    if wrist.ndim != 3 or wrist.shape[-1] != 3 or global_orient.shape != wrist.shape:
+        raise ValueError(
+            f"wrist and global_orient must be (B, K, 3), got {tuple(wrist.shape)} and "
+            f"{tuple(global_orient.shape)}"
+        )
+    if not (wrist_scale > 0 and 0 < angle_scale <= torch.pi):
+        raise ValueError("repulsion scales must be > 0 (the angle at most π)")
+    B, K, _ = wrist.shape
+    R = axis_angle_to_matrix(global_orient)  # (B, K, 3, 3)
+    d2 = (wrist.unsqueeze(2) - wrist.unsqueeze(1)).square().sum(-1)  # (B, K, K)
+    trace = torch.einsum("bkij,blij->bkl", R, R)  # tr(R_kᵀ R_l)
+    delta2 = (3.0 - trace).clamp_min(0.0)  # ‖R_k − R_l‖²_F / 2 = 4 sin²(θ / 2)
+    s_rot = 2.0 * torch.sin(torch.as_tensor(angle_scale / 2.0, dtype=wrist.dtype))
+    kernel = torch.exp(-0.5 * (d2 / wrist_scale**2 + delta2 / s_rot**2))
+    off = ~torch.eye(K, dtype=torch.bool, device=wrist.device)
+    return 0.5 * (kernel * off).sum(-1)
+
+
+def hand_repulsion(H: Tensor, hand, *, weights: EnergyWeights) -> Tensor:
+    """:func:`repulsion_energy` of (B, K, 61) hands: wrist J0(β) + T (β detached), R."""
+    B, K, _ = H.shape
+    betas = H[..., BETAS].detach().reshape(B * K, -1)
+    j0 = hand.rest_joints(betas)[:, 0].view(B, K, 3)
+    return repulsion_energy(
+        j0 + H[..., TRANSL],
+        H[..., GLOBAL_ORIENT],
+        wrist_scale=weights.repulsion_wrist,
+        angle_scale=weights.repulsion_angle,
+    )
+
+
 # ----------------------------------------------------------------------------------------------
 # Vertex sets and the full energy
 # ----------------------------------------------------------------------------------------------
@@ -635,6 +697,7 @@ def grasp_energy(
     hand: the hand layer; surface: B scenes; plane: (B, 4) table plane, n up;
     vertex_ids: (V',) long subset of hand vertices to score (None: all; see
     :func:`guidance_vertex_ids`); pulled contact vertices outside the subset are not pulled.
+    The K hands of a scene interact only through ``repulsion`` (when its weight is not 0).
     Returns :class:`EnergyTerms`, (B, K) each, differentiable in H.
     """
     if not isinstance(H, Tensor) or H.ndim != 3 or H.shape[-1] != HAND_DIM:
@@ -676,6 +739,10 @@ def grasp_energy(
         + weights.joint_limits * joint_limits
         + weights.self_penetration * self_pen
     )
+    repulsion = torch.zeros_like(total)
+    if weights.repulsion != 0:  # off: not computed, so the total is bit for bit the same
+        repulsion = hand_repulsion(H, hand, weights=weights)
+        total = total + weights.repulsion * repulsion
     return EnergyTerms(
         penetration=penetration,
         surface_pull=surface_pull,
@@ -683,4 +750,5 @@ def grasp_energy(
         joint_limits=joint_limits,
         self_penetration=self_pen,
         total=total,
+        repulsion=repulsion,
     )

@@ -21,6 +21,9 @@ Used by :func:`s2hgrasp.sampling.sample_grasps`; the settings are
 - :func:`guided_x0`: one normalised gradient step on a denoiser's Ĥ_0.
 - :func:`refine`: Adam on energy + prior; non-finite values keep the last finite sample.
 
+Both see the K grasps of a scene together, so the energy's optional repulsion between them
+(``EnergyWeights.repulsion``, off by default) acts in the guided steps and in refinement.
+
 Everything is batched over scenes and grasps; nothing loops over vertices or points.
 """
 
@@ -241,8 +244,10 @@ def guided_x0(
 ) -> Tensor:
     """One guidance step on a denoiser's prediction.
 
-    x0: (B·K, 61) normalised Ĥ_0 (grasp-major within a scene, as the sampler's rows);
-    to_camera: normalised (B·K, 61) -> camera-frame (B, K, 61), differentiable; clip: the
+    x0: (B·K, 61) normalised Ĥ_0, scene-major as the sampler's rows (row b·K + k is grasp k
+    of scene b; ``to_camera`` views them as (B, K)); to_camera: normalised (B·K, 61) ->
+    camera-frame (B, K, 61), differentiable (the repulsion term, when on, couples the K grasps
+    of a scene through it); clip: the
     solver's clamp of Ĥ_0 (applied first, as the solver would). Returns (B·K, 61): Ĥ_0 moved by
     −scale · g/‖g‖ per grasp (g the energy gradient), each component clipped to ±config.clip;
     a grasp whose gradient is zero or not finite does not move.
