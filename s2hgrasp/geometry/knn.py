@@ -11,6 +11,13 @@ Speed notes (the reason this module exists instead of the common yanx27 PointNet
 instead of sorting a (B, S, N) index tensor; ``farthest_point_sample`` keeps one (B, N) running
 minimum and does O(1) small kernels per sample; ``gather_points`` is a flat ``index_select``
 whose backward is an ``index_add`` (cheap on CPU), not a scatter through advanced indexing.
+Neighbour searches rank by ``|p|² − 2 q·p``, formed by one ``bmm`` of ``[q, 1]`` with
+``[−2p, |p|²]`` (no broadcast copy of ``|p|²``), and on the CPU they run over blocks of query
+rows so that each (rows, N) block of distances stays in cache; k = 1 uses ``min`` (first index
+on ties), not ``topk``. On the training step of ``configs/small_cpu.yaml`` these searches
+(penetration, contact map, completion mask, Chamfer, ball query) were most of the time.
+``reference_search()`` switches back to the former whole-matrix code path (one (B, S, N)
+distance matrix, ``topk`` / ``argmin``), kept for tests and for the before/after benchmark.
 
 Ball-query semantics differ slightly from the CUDA op of PointNet++: it returns the k *nearest*
 points within the radius (nearest first), not the first k in index order; slots with no point
@@ -20,7 +27,9 @@ from the cloud, as in set abstraction).
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+from collections.abc import Iterator
 
 import torch
 
@@ -36,6 +45,7 @@ __all__ = [
     "PointGrid",
     "build_point_grid",
     "grid_nearest",
+    "reference_search",
 ]
 
 
@@ -105,6 +115,103 @@ def _rank_distance(query: torch.Tensor, points: torch.Tensor) -> torch.Tensor:
     )
 
 
+# Entries of one block of the (B, rows, N) distance matrix on the CPU (4 MiB of float32): small
+# enough to stay in cache between the bmm that writes it and the reduction that reads it.
+_BLOCK_ENTRIES = 1 << 20
+# True inside ``reference_search()``: the former whole-matrix searches.
+_use_reference = False
+
+
+@contextlib.contextmanager
+def reference_search() -> Iterator[None]:
+    """Within the block, ``knn_points``, ``ball_query`` and ``chamfer_distance`` search with the
+    former code path: the whole (B, S, N) matrix of ``_rank_distance`` / ``square_distance``,
+    then ``topk`` or ``argmin``. For the tests and the before/after benchmark; results are the
+    same up to the order of exactly tied neighbours."""
+    global _use_reference
+    before = _use_reference
+    _use_reference = True
+    try:
+        yield
+    finally:
+        _use_reference = before
+
+
+def _row_block(points: torch.Tensor, B: int, N: int, S: int) -> int:
+    """Query rows per block: all of them on CUDA (one kernel), a cache-sized block on the CPU."""
+    if points.device.type != "cpu":
+        return max(S, 1)
+    return max(1, min(S, _BLOCK_ENTRIES // max(B * N, 1)))
+
+
+def _nearest(
+    query: torch.Tensor, points: torch.Tensor, k: int
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """The k smallest ``|p|² − 2 q·p`` per query (no autograd): (values, idx), both (B, S, k),
+    ascending. query: (B, S, D); points: (B, N, D); 1 <= k <= N."""
+    if _use_reference:
+        d = _rank_distance(query, points)
+        top = torch.topk(d, k, dim=-1, largest=False, sorted=True)
+        return top.values, top.indices
+    B, S, _ = query.shape
+    N = points.shape[1]
+    q_aug = torch.cat([query, torch.ones_like(query[..., :1])], dim=-1)  # (B, S, D+1)
+    p_aug = torch.cat([-2 * points, (points * points).sum(-1, keepdim=True)], dim=-1)
+    p_aug = p_aug.transpose(1, 2).contiguous()  # (B, D+1, N)
+    R = _row_block(points, B, N, S)
+    values = query.new_empty(B, S, k)
+    idx = torch.empty(B, S, k, dtype=torch.long, device=query.device)
+    for s in range(0, S, R):
+        d = torch.bmm(q_aug[:, s : s + R], p_aug)  # (B, R, N)
+        if k == 1:
+            best = d.min(dim=-1, keepdim=True)  # the first index on ties
+        else:
+            best = torch.topk(d, k, dim=-1, largest=False, sorted=True)
+        values[:, s : s + R] = best.values
+        idx[:, s : s + R] = best.indices
+    return values, idx
+
+
+def _nearest_both(
+    x: torch.Tensor, y: torch.Tensor, x_mask: torch.Tensor | None, y_mask: torch.Tensor | None
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Nearest valid y of every x and nearest valid x of every y (no autograd), by squared
+    distance; an invalid point is never picked (all invalid: index 0).
+    x: (B, N, D); y: (B, M, D); masks (B, N) / (B, M) bool or None.
+    Returns (idx_xy (B, N) long, idx_yx (B, M) long), the first index on ties."""
+    far = torch.finfo(x.dtype).max / 4
+    if _use_reference:
+        d = square_distance(x, y)  # (B, N, M)
+        if y_mask is not None:
+            d.masked_fill_(~y_mask.unsqueeze(1), far)
+        idx_xy = d.argmin(dim=2)  # (B, N)
+        if x_mask is not None:
+            d.masked_fill_(~x_mask.unsqueeze(2), far)
+        return idx_xy, d.argmin(dim=1)
+    B, N, _ = x.shape
+    M = y.shape[1]
+    # [−2x, |x|², 1] · [y, 1, |y|²] = |x − y|², in one bmm.
+    x_aug = torch.cat([-2 * x, (x * x).sum(-1, keepdim=True), torch.ones_like(x[..., :1])], -1)
+    y_aug = torch.cat([y, torch.ones_like(y[..., :1]), (y * y).sum(-1, keepdim=True)], -1)
+    y_aug = y_aug.transpose(1, 2).contiguous()  # (B, D+2, M)
+    R = _row_block(y, B, M, N)
+    idx_xy = torch.empty(B, N, dtype=torch.long, device=x.device)
+    best_yx = torch.full((B, M), float("inf"), dtype=x.dtype, device=x.device)
+    idx_yx = torch.zeros(B, M, dtype=torch.long, device=x.device)
+    for s in range(0, N, R):
+        d = torch.bmm(x_aug[:, s : s + R], y_aug).clamp_min_(0.0)  # (B, R, M)
+        if y_mask is not None:
+            d.masked_fill_(~y_mask.unsqueeze(1), far)
+        idx_xy[:, s : s + R] = d.min(dim=2).indices
+        if x_mask is not None:
+            d.masked_fill_(~x_mask[:, s : s + R].unsqueeze(2), far)
+        col = d.min(dim=1)  # (B, M): the best x of this block for every y
+        better = col.values < best_yx  # strict: an earlier block keeps a tie
+        best_yx = torch.where(better, col.values, best_yx)
+        idx_yx = torch.where(better, col.indices + s, idx_yx)
+    return idx_xy, idx_yx
+
+
 def gather_points(points: torch.Tensor, idx: torch.Tensor) -> torch.Tensor:
     """Pick rows of a batched point/feature tensor by index.
 
@@ -133,8 +240,7 @@ def knn_points(query: torch.Tensor, points: torch.Tensor, k: int) -> KNNResult:
     if not 1 <= k <= N:
         raise ValueError(f"k must be in [1, {N}], got {k}")
     with torch.no_grad():
-        d = _rank_distance(query.detach(), points.detach())
-        idx = torch.topk(d, k, dim=-1, largest=False, sorted=True).indices  # (B, S, k)
+        idx = _nearest(query.detach(), points.detach(), k)[1]  # (B, S, k)
     nbr = gather_points(points, idx)  # (B, S, k, D)
     dists = (nbr - query.unsqueeze(2)).pow(2).sum(-1)
     return KNNResult(dists=dists, idx=idx)
@@ -157,10 +263,8 @@ def ball_query(query: torch.Tensor, points: torch.Tensor, radius: float, k: int)
         raise ValueError(f"k must be >= 1, got {k}")
     with torch.no_grad():
         q = query.detach()
-        d = _rank_distance(q, points.detach())
-        top = torch.topk(d, k_eff, dim=-1, largest=False, sorted=True)
-        idx = top.indices
-        outside = top.values + (q * q).sum(-1, keepdim=True) > radius * radius
+        values, idx = _nearest(q, points.detach(), k_eff)
+        outside = values + (q * q).sum(-1, keepdim=True) > radius * radius
         idx = torch.where(outside, idx[..., :1].expand_as(idx), idx)
         if k_eff < k:
             idx = torch.cat([idx, idx[..., :1].expand(*idx.shape[:-1], k - k_eff)], dim=-1)
@@ -222,15 +326,8 @@ def chamfer_distance(
     """
     _check_points("x", x)
     _check_points("y", y)
-    far = torch.finfo(x.dtype).max / 4
     with torch.no_grad():
-        d = square_distance(x.detach(), y.detach())  # (B, N, M)
-        if y_mask is not None:
-            d.masked_fill_(~y_mask.unsqueeze(1), far)
-        idx_xy = d.argmin(dim=2)  # (B, N)
-        if x_mask is not None:
-            d.masked_fill_(~x_mask.unsqueeze(2), far)
-        idx_yx = d.argmin(dim=1)  # (B, M)
+        idx_xy, idx_yx = _nearest_both(x.detach(), y.detach(), x_mask, y_mask)
     x_to_y = (x - gather_points(y, idx_xy)).pow(2).sum(-1)
     y_to_x = (y - gather_points(x, idx_yx)).pow(2).sum(-1)
     if not squared:
