@@ -1,19 +1,35 @@
 """The shipped open hand: MANO layout, closed mesh, proportions, skinning, shape basis, render.
 
 Skinning is checked with ``smplx.lbs.lbs`` (via ``open_hand.skin``), independent of the
-package's own hand layer.
+package's own hand layer. The mesh checks and measures come with the offline builder,
+``tools/build_open_hand.py`` (loaded here from its file, as a script).
 """
 
 from __future__ import annotations
 
+import importlib.util
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 import trimesh
 
 from s2hgrasp.hand import open_hand as oh
+
+TOOL = Path(__file__).resolve().parents[2] / "tools" / "build_open_hand.py"
+
+
+def _load_tool():
+    spec = importlib.util.spec_from_file_location("build_open_hand_tool", TOOL)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # for its dataclasses
+    spec.loader.exec_module(module)
+    return module
+
+
+bt = _load_tool()
 
 DIGIT_JOINTS = {"thumb": (13, 14, 15), "index": (1, 2, 3), "middle": (4, 5, 6),
                 "ring": (10, 11, 12), "pinky": (7, 8, 9)}  # fmt: skip
@@ -50,7 +66,7 @@ def test_mano_layout(asset):
 
 
 def test_rest_mesh_closed_and_clean(asset):
-    check = oh.check_mesh(vertices=asset.v_template, faces=asset.f)
+    check = bt.check_mesh(vertices=asset.v_template, faces=asset.f)
     assert 700 <= check.num_vertices <= 2000
     assert check.watertight and check.winding_consistent
     assert check.volume > 0 and not check.self_intersecting
@@ -81,7 +97,7 @@ def test_rest_frame_and_keypoints(asset):
 
 
 def test_adult_proportions(asset):
-    d = oh.measure_hand(vertices=asset.v_template, asset=asset)
+    d = bt.measure_hand(vertices=asset.v_template, asset=asset)
     assert 0.17 <= d.hand_length <= 0.20
     assert 0.075 <= d.palm_width <= 0.09
     assert 0.02 <= d.palm_thickness <= 0.035
@@ -142,13 +158,13 @@ def test_shape_component_plausible_and_monotone(asset, k):
     values = []
     for beta in (-3.0, -1.5, 0.0, 1.5, 3.0):
         v = asset.v_template + asset.shapedirs @ _betas(k, beta)
-        values.append(getattr(oh.measure_hand(vertices=v, asset=asset), field))
+        values.append(getattr(bt.measure_hand(vertices=v, asset=asset), field))
         if abs(beta) == 3.0:
-            check = oh.check_mesh(vertices=v, faces=asset.f)
+            check = bt.check_mesh(vertices=v, faces=asset.f)
             assert check.volume > 0 and not check.self_intersecting
-            assert oh.count_inverted_faces(rest=asset.v_template, deformed=v, faces=asset.f) == 0
+            assert bt.count_inverted_faces(rest=asset.v_template, deformed=v, faces=asset.f) == 0
             # the regressor follows the shape: regressed joints match the designed ones
-            designed = oh.designed_joints() + oh.joint_shape_displacements() @ _betas(k, beta)
+            designed = oh.designed_joints() + bt.joint_shape_displacements() @ _betas(k, beta)
             assert np.linalg.norm(asset.J_regressor @ v - designed, axis=1).max() < 1.5e-3
     assert np.all(sign * np.diff(values) > 0), (field, values)
 
@@ -157,19 +173,19 @@ def test_random_shapes_stay_valid(asset):
     rng = np.random.default_rng(0)
     for _ in range(4):
         v = asset.v_template + asset.shapedirs @ rng.uniform(-3.0, 3.0, 10)
-        assert oh.check_mesh(vertices=v, faces=asset.f, self_intersection=False).volume > 0
-        assert oh.count_inverted_faces(rest=asset.v_template, deformed=v, faces=asset.f) == 0
+        assert bt.check_mesh(vertices=v, faces=asset.f, self_intersection=False).volume > 0
+        assert bt.count_inverted_faces(rest=asset.v_template, deformed=v, faces=asset.f) == 0
 
 
 @pytest.mark.parametrize("name", ["flat", "fist", "pinch"])
 def test_demo_poses(asset, name):
-    rest_volume = oh.check_mesh(vertices=asset.v_template, faces=asset.f).volume
+    rest_volume = bt.check_mesh(vertices=asset.v_template, faces=asset.f).volume
     pose = oh.demo_pose(asset=asset, name=name)
     out = oh.skin(asset=asset, betas=np.zeros(10), hand_pose=pose)
     v = out.vertices[0]
-    volume = oh.check_mesh(vertices=v, faces=asset.f, self_intersection=False).volume
+    volume = bt.check_mesh(vertices=v, faces=asset.f, self_intersection=False).volume
     assert abs(volume / rest_volume - 1.0) < 0.15
-    inverted = oh.count_inverted_faces(
+    inverted = bt.count_inverted_faces(
         rest=asset.v_template, deformed=v, faces=asset.f, vertex_rotations=out.vertex_rotations[0]
     )
     assert inverted < 0.05 * len(asset.f)
@@ -184,7 +200,7 @@ def test_demo_poses(asset, name):
 
 def test_rebuild_is_identical(asset):
     pytest.importorskip("skimage")
-    build = oh.build_open_hand()
+    build = bt.build_open_hand()
     for key, value in build.asset.arrays().items():
         np.testing.assert_array_equal(value, getattr(asset, key), err_msg=key)
 
@@ -222,9 +238,10 @@ def test_gallery_writes_pngs(tmp_path):
 
 def test_build_script_rejects_bad_out(tmp_path):
     result = subprocess.run(
-        [sys.executable, "scripts/build_open_hand.py", "--out", str(tmp_path / "x.txt")],
+        [sys.executable, str(TOOL), "--out", str(tmp_path / "x.txt")],
         capture_output=True,
         text=True,
     )
     assert result.returncode == 2
-    assert result.stderr.strip().count("\n") == 0 and "error" in result.stderr
+    assert result.stderr.strip().count("\n") == 0
+    assert result.stderr.startswith("build_open_hand.py: error: --out must end in .npz")
