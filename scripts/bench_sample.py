@@ -23,10 +23,13 @@ import tempfile
 import time
 from pathlib import Path
 
+from s2hgrasp.cli import fail, main_wrapper
+
 ROOT = Path(__file__).resolve().parents[1]
 SETTINGS = (("ddim", 50), ("ddim", 20), ("ddim", 10), ("dpmsolver++", 10), ("dpmsolver++", 20))
 
 
+@main_wrapper("bench_sample.py")
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--input", default=str(ROOT / "data" / "examples" / "duck_on_table.ply"))
@@ -36,11 +39,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--cli", action="store_true", help="also time scripts/sample.py end to end")
     args = ap.parse_args(argv)
     if not Path(args.input).is_file():
-        print(f"error: --input {args.input} does not exist", file=sys.stderr)
-        return 2
+        fail(f"--input {args.input} does not exist")
     if args.num < 1:
-        print(f"error: --num must be at least 1, got {args.num}", file=sys.stderr)
-        return 2
+        fail(f"--num must be at least 1, got {args.num}")
 
     t0 = time.perf_counter()
     import torch
