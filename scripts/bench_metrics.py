@@ -82,7 +82,7 @@ def _hand_template() -> tuple[np.ndarray, np.ndarray, str]:
     try:
         import torch
 
-        from s2hgrasp.hand import load_hand  # written concurrently; may not exist yet
+        from s2hgrasp.hand import load_hand
 
         hand = load_hand("open")
         with torch.no_grad():
@@ -94,14 +94,14 @@ def _hand_template() -> tuple[np.ndarray, np.ndarray, str]:
             )
         vertices = out.vertices[0].numpy().astype(np.float64)
         return vertices - vertices.mean(axis=0), hand.faces.numpy(), 'load_hand("open"), flat'
-    except (ImportError, ValueError, OSError):  # not written yet, or its asset not built yet
+    except (ImportError, ValueError, OSError):  # e.g. the asset missing from a partial checkout
         mesh = proxy_hand()
         return mesh.vertices - mesh.vertices.mean(axis=0), mesh.faces, "capsule proxy hand"
 
 
 def _objects(count: int) -> tuple[list[trimesh.Trimesh], str]:
     try:
-        from s2hgrasp.objects import CATEGORIES, make_object  # written concurrently
+        from s2hgrasp.objects import CATEGORIES, make_object
 
         cats = list(CATEGORIES)
         objs = [make_object(cats[i % len(cats)], seed=i).to_trimesh() for i in range(count)]
