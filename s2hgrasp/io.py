@@ -138,10 +138,11 @@ EVAL_OUTPUTS = OutputFolder(
         r"summary\.json",
         r"table\.md",
         r"per_category\.md",
+        r"perception\.md",
         r"targets\.md",
         r"tradeoff\.png",
         r"renders",
         r"shards",
-        r"\.(grasps|summary|table|per_category|targets|tradeoff)\.\w+\.tmp\.\w+",
+        r"\.(grasps|summary|table|per_category|perception|targets|tradeoff)\.\w+\.tmp\.\w+",
     ),
 )

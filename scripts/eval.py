@@ -24,8 +24,13 @@ global orientations within 30°, complete linkage) and the share of clouds with 
 grasps. --diversity-samples 0 (or 1) leaves those rows empty.
 
 Writes into --out: grasps.csv (one row per grasp, GT included), summary.json, table.md (the
-paper's Table 1 layout), per_category.md, tradeoff.png (Fig. 4) and renders/ (best and worst
-cases), and a .s2hgrasp-eval marker. A non-empty --out is refused unless --overwrite, which
+paper's Table 1 layout), per_category.md, tradeoff.png (Fig. 4), renders/ (best and worst
+cases), perception.md and a .s2hgrasp-eval marker. perception.md (printed under the table, also
+in summary.json) judges Global Perception alone: GSP Chamfer distance (cm; ½ (acc + comp), the
+mean of the two directed mean nearest-neighbour distances) and F-score at 1 cm against 16384
+points sampled on the true object mesh, camera frame, beside the input's observed object points
+as a do-nothing row; GCP accuracy and macro-F1 over the split's categories
+(s2hgrasp.metrics.perception). A non-empty --out is refused unless --overwrite, which
 clears what a previous eval.py run wrote there (and refuses a folder eval.py did not write).
 Shards share their --out: they accept a folder of unfinished shards, never --overwrite.
 key=value arguments override the checkpoints' stored configs. Bad input exits with status 2
@@ -166,6 +171,13 @@ def _check_args(args: argparse.Namespace) -> Path:
     return out
 
 
+def _print_perception(report: object) -> None:
+    """The Global Perception block under the table (reports without one print nothing)."""
+    path = getattr(report, "perception_md", None)
+    if path is not None:
+        print(path.read_text(), end="")
+
+
 def _merge(args: argparse.Namespace) -> int:
     from s2hgrasp.io import EVAL_OUTPUTS
 
@@ -179,6 +191,7 @@ def _merge(args: argparse.Namespace) -> int:
     files = merge_evaluation(out_dir=args.out, renders=args.renders)
     EVAL_OUTPUTS.mark(args.out)
     print(files.table_md.read_text(), end="")
+    _print_perception(files)
     return 0
 
 
@@ -238,6 +251,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"shard done: {run.shard_csv} ({len(run.records)} grasps); waiting for the others")
     else:
         print(run.report.table_md.read_text(), end="")
+        _print_perception(run.report)
         print(f"outputs in {run.report.table_md.parent}")
     return 0
 

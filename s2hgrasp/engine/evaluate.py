@@ -156,7 +156,8 @@ class EvalScene:
     scene: position in the scene set (the key of every record); points: (N, 3) float32;
     point_labels: (N,) uint8; table_plane: (4,) n·x + d = 0, n up; object_pose: (4, 4) object
     mesh → camera; hand: (61,) the annotated grasp, or None (no annotations);
-    sample_index: the dataset row (−1 for generated scenes).
+    sample_index: the dataset row (−1 for generated scenes); category_id: the dataset's class
+    id, the GCP target (−1: none in the model's label space, as for mesh-folder scenes).
     """
 
     scene: int
@@ -170,6 +171,7 @@ class EvalScene:
     view_id: int
     hand: np.ndarray | None
     sample_index: int = -1
+    category_id: int = -1
 
 
 # (batch number, that batch's scenes that exist): one shard's share of a scene set.
@@ -311,6 +313,7 @@ class DatasetScenes:
             view_id=int(s.view_id),
             hand=s.hand.numpy(),
             sample_index=int(s.index),
+            category_id=int(s.category),
         )
 
     def meshes(self, object_ids: set[str]) -> dict[str, Any]:
@@ -638,6 +641,7 @@ def evaluate_model(
     options: EvalOptions,
     batches: SceneBatches | None = None,
     sampling: SamplingConfig | None = None,
+    perception: Any = None,
 ) -> list[GraspRecord]:
     """Sample K grasps per scene of this shard with ``model`` and score them.
 
@@ -649,7 +653,8 @@ def evaluate_model(
     on the scene's grasp-0 record.
     batches: this shard's scenes as ``shard_scenes`` returns them (read once and shared by
     every method); None reads them here. sampling: this method's settings (None:
-    ``options.sampling``).
+    ``options.sampling``). perception: a ``s2hgrasp.metrics.perception.PerceptionCollector``
+    given each batch's completion and category logits (None: not scored).
     """
     from s2hgrasp.engine.distributed import resolve_device
 
@@ -671,14 +676,15 @@ def evaluate_model(
         gen = torch.Generator(device=device).manual_seed(_batch_seed(options.seed, b))
         labels = torch.as_tensor(np.stack([s.point_labels for s in scenes]), device=device)
         start = time.perf_counter()
-        hands = sample_grasps(
+        samples = sample_grasps(
             model,
             points,
             num_grasps=options.draws,
             config=sampling,
             generator=gen,
             point_labels=labels,
-        ).hand  # (B, max(K, D), 61)
+        )
+        hands = samples.hand  # (B, max(K, D), 61)
         per_grasp = (time.perf_counter() - start) / (len(scenes) * options.draws)
         drawn = hands.double().cpu().numpy()
         all_hands.append(drawn[:, :K])
@@ -686,6 +692,12 @@ def evaluate_model(
             clouds += per_cloud_diversity(hands=drawn[:, :D], hand=model.hand)
         all_scenes += scenes
         seconds += [per_grasp] * len(scenes)
+        if perception is not None:  # the heads' outputs of this very forward pass
+            perception.add(
+                scenes=scenes,
+                completion=samples.completion,
+                category_logits=samples.category_logits,
+            )
     if not all_scenes:
         return []
     records = _score_all(
@@ -843,6 +855,7 @@ def run_evaluation(
     """
     from s2hgrasp.config import config_to_dict
     from s2hgrasp.engine import report
+    from s2hgrasp.metrics import perception
 
     options.validate()
     if not checkpoints:
@@ -870,9 +883,15 @@ def run_evaluation(
         records += evaluate_annotations(
             scene_set=scene_set, hand=gt_hand, options=options, batches=batches
         )
+    surface = perception.SurfaceSamples(scene_set=scene_set)
+    collectors = []
     for name, model, sampling in zip(method_names, models, samplings, strict=True):
         hands[name] = model.hand
         print(f"{name}: guidance {sampling.guidance.mode}, sampler {sampling.sampler}")
+        source = perception.completion_source(model)
+        collectors.append(
+            perception.PerceptionCollector(method=name, surface=surface, source=source)
+        )
         records += evaluate_model(
             method=name,
             model=model,
@@ -880,7 +899,9 @@ def run_evaluation(
             options=options,
             batches=batches,
             sampling=sampling,
+            perception=collectors[-1],
         )
+    scene_perception = [r for c in collectors for r in c.records]
     meta = {
         "title": title,
         "methods": ([GT_METHOD] if scene_set.has_annotations else []) + method_names,
@@ -898,6 +919,10 @@ def run_evaluation(
     }
     shard_csv = None
     if options.shard[1] > 1:
+        # Before the grasp CSV: the shard that merges must find this shard's perception too.
+        perception.write_perception_json(
+            perception.perception_shard_path(out_dir, options.shard), scene_perception
+        )
         shard_csv = report.write_records_csv(report.shard_csv_path(out_dir, options.shard), records)
         from s2hgrasp.io import atomic_write_text
 
@@ -908,6 +933,7 @@ def run_evaluation(
             return EvalRun(
                 records=records, shard_csv=shard_csv, report=None, methods=meta["methods"]
             )
+        scene_perception = perception.merge_perception_shards(out_dir, options.shard[1])
     else:
         merged = records
     files = report.write_report(
@@ -919,6 +945,7 @@ def run_evaluation(
         hands=hands,
         renders=renders,
         roles=roles,
+        perception=scene_perception,
     )
     return EvalRun(records=records, shard_csv=shard_csv, report=files, methods=meta["methods"])
 
@@ -935,6 +962,7 @@ def merge_evaluation(*, out_dir: str | Path, renders: int = 3) -> Any:
     Renders load each method's hand model from the checkpoints named in the shards' meta.
     """
     from s2hgrasp.engine import report
+    from s2hgrasp.metrics.perception import merge_perception_shards
 
     records, meta = report.merge_shards(out_dir)
     hands: dict[str, nn.Module] = {}
@@ -954,6 +982,7 @@ def merge_evaluation(*, out_dir: str | Path, renders: int = 3) -> Any:
         hands=hands,
         renders=renders,
         roles=meta.get("roles") or None,
+        perception=merge_perception_shards(out_dir, int(meta["num_shards"])),
     )
 
 

@@ -378,6 +378,7 @@ class ReportFiles:
     per_category_md: Path
     tradeoff_png: Path | None
     renders: list[Path]
+    perception_md: Path | None = None
 
 
 def _json_safe(value: Any) -> Any:
@@ -401,13 +402,16 @@ def write_report(
     renders: int = 3,
     plot: bool = True,
     roles: dict[str, str] | None = None,
+    perception: Sequence[Any] = (),
 ) -> ReportFiles:
     """Write every evaluation output for ``records`` into ``out_dir``.
 
     meta: what was evaluated (stored in summary.json). scene_set / hands (method -> hand
     layer): needed for the best / worst renders (``renders`` of each per method; 0: none).
     roles: role -> column for the issue's target checks (``check_targets``), written to
-    targets.md and summary.json; None: no checks.
+    targets.md and summary.json; None: no checks. perception: per-scene
+    ``s2hgrasp.metrics.perception.ScenePerception`` records (GSP / GCP), written to
+    perception.md and summary.json["perception"]; empty: none.
     """
     out = Path(out_dir)
     records = sort_records(records)
@@ -430,6 +434,14 @@ def write_report(
         checks = check_targets(summaries, roles)
         summary["targets"] = [dataclasses.asdict(c) for c in checks]
         atomic_write_text(out / "targets.md", targets_markdown(checks))
+    perception_path = None
+    if perception:
+        from s2hgrasp.metrics.perception import perception_outputs
+
+        block = perception_outputs(perception)
+        summary["perception"] = block.summary
+        perception_path = out / "perception.md"
+        atomic_write_text(perception_path, block.markdown)
     json_path = out / "summary.json"
     atomic_write_text(json_path, json.dumps(_json_safe(summary), indent=2) + "\n")
     plot_path = None
@@ -455,6 +467,7 @@ def write_report(
         per_category_md=cat_path,
         tradeoff_png=plot_path,
         renders=render_paths,
+        perception_md=perception_path,
     )
 
 

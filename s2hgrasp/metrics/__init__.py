@@ -2,6 +2,8 @@
 
 The protocol (docs/interfaces.md; the paper's GraspTTA-style evaluation plus exact
 variants). ``score_grasp`` / ``score_grasps`` run it; ``summarize`` makes table numbers.
+``s2hgrasp.metrics.perception`` (imported on its own, it needs torch) scores Global Perception:
+GSP completion (Chamfer distance, F-score) and GCP classification (accuracy, macro-F1).
 """
 
 from s2hgrasp.metrics.diversity import CloudDiversity, Diversity, cloud_diversity, diversity
