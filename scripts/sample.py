@@ -3,25 +3,32 @@
     python scripts/sample.py --input FILE [--checkpoint CKPT] [--num K] --out DIR
         [--intrinsics fx,fy,cx,cy | --intrinsics camera.json] [--units mm]
         [--guidance none|guided|refined] [--sampler ddim|dpmsolver++] [--steps S] [--eta E]
-        [--seed N] [--config sample.yaml] [--overwrite] [key=value ...]
+        [--repulsion W] [--seed N] [--config sample.yaml] [--overwrite] [key=value ...]
 
 Every checkpoint that generates grasps works (S2HGrasp, GraspCVAE, PCN + GC, PCN + DG); a PCN
 or a GSP pre-training checkpoint is refused. Guidance (default "refined": energy-guided
 denoising, then test-time refinement; ``sampling.guidance.*`` overrides its settings) sees
-only the capture: its object points and its RANSAC table plane.
+only the capture: its object points and its RANSAC table plane. --eta sets the DDIM η (0:
+deterministic steps; larger: more noise injected per step). --repulsion W (default 0, off; with
+guidance guided or refined) adds a repulsive kernel between the K grasps (wrists within a few cm
+and orientations within about 30° push apart), so they spread over different grasps.
 
 FILE: a cloud (.ply, .pcd, .xyz, .npy, .npz) in camera-frame metres (OpenCV axes), or a depth
 image (16-bit .png in mm, .npy in m) with --intrinsics. ``key=value`` overrides reach every
 field of ``s2hgrasp.capture.pipeline.SampleConfig`` (e.g. ``preprocess.cluster_eps=0.015``).
 DIR receives grasp_NNN.obj, grasps.json, cloud.npz, scene.png and viewer.html, all at once at
-the end, and a .s2hgrasp-sample marker. An existing DIR is replaced only with --overwrite, and
-only when sample.py wrote it (then only its own files are replaced). Bad input exits with
-status 2 and one line on stderr, and writes nothing.
+the end, and a .s2hgrasp-sample marker. scene.png shows the object points, the table and every
+hand from two viewpoints side by side, grasp k in colour k of a fixed palette (the viewer uses
+the same colours); grasps.json's per_cloud_diversity gives the spread of the K grasps (wrist
+spread, mean pairwise rotation, in-cloud σ², distinct grasps at 2 cm / 30°). An existing DIR
+is replaced only with --overwrite, and only when sample.py wrote it (then only its own files
+are replaced). Bad input exits with status 2 and one line on stderr, and writes nothing.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 
 from s2hgrasp.cli import (
@@ -54,6 +61,11 @@ def _parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--steps", type=int, help="solver steps (default: the checkpoint's)")
     parser.add_argument("--eta", type=float, help="DDIM eta (default: the checkpoint's)")
+    parser.add_argument(
+        "--repulsion",
+        type=float,
+        help="weight of the repulsion between the K grasps in guidance (default 0: off)",
+    )
     parser.add_argument("--seed", type=int, help="sampling seed (default 0)")
     parser.add_argument("--config", help="YAML file of SampleConfig fields")
     parser.add_argument("--overwrite", action="store_true", help="replace a non-empty --out")
@@ -76,6 +88,10 @@ def _check_args(args: argparse.Namespace) -> None:
         value = getattr(args, name)
         if value is not None and value < 1:
             fail(f"--{name} must be at least 1, got {value}")
+    for name in ("eta", "repulsion"):
+        value = getattr(args, name)
+        if value is not None and not value >= 0:
+            fail(f"--{name} must be >= 0, got {value}")
     SAMPLE_OUTPUTS.check(args.out, overwrite=args.overwrite)
     check_writable_dir(args.out)
 
@@ -96,6 +112,8 @@ def main(argv: list[str] | None = None) -> int:
             setattr(cfg.sampling, name, getattr(args, name))
     if args.guidance is not None:
         cfg.sampling.guidance.mode = args.guidance
+    if args.repulsion is not None:
+        cfg.sampling.guidance.weights.repulsion = args.repulsion
     done = sample_capture(
         input_path=args.input,
         out_dir=args.out,
@@ -117,6 +135,13 @@ def main(argv: list[str] | None = None) -> int:
             f"guidance {g.guidance_mode}: mean energy {float(g.energy_before.mean()):.4f} -> "
             f"{float(g.energy_after.mean()):.4f}"
             + (f"; {flagged} grasp(s) stopped at a non-finite energy" if flagged else "")
+        )
+    div = done.record.get("per_cloud_diversity")
+    if div is not None:
+        print(
+            f"per-cloud diversity: {div['distinct']} distinct of {div['grasps']} grasps "
+            f"(2 cm / 30°), wrist spread {100 * div['wrist_spread']:.1f} cm, mean pairwise "
+            f"rotation {math.degrees(div['mean_pairwise_rotation']):.0f}°"
         )
     if done.png is not None:
         print(f"picture: {done.png}")

@@ -101,8 +101,29 @@ def test_full_run_on_the_example_cloud_writes_every_output(tmp_path, checkpoint)
     with Image.open(out / "scene.png") as im:
         assert im.size == (800, 600)
         assert len(im.getcolors(maxcolors=1 << 20) or range(1000)) > 50
+        legend = {tuple(p) for p in np.asarray(im.convert("RGB"))[560:].reshape(-1, 3)}
     page = (out / "viewer.html").read_text()
     assert "https://" not in page and "http://" not in page and page.count("grasp 2") == 1
+    # Grasp k has colour k of the palette in the picture's legend and in the viewer.
+    from s2hgrasp.viz.palette import grasp_color
+
+    for k in range(3):
+        rgb = tuple(round(255 * c) for c in grasp_color(k))
+        assert rgb in legend and "#{:02x}{:02x}{:02x}".format(*rgb) in page
+    # The per-cloud block, recomputed from the per-grasp fields of the same file.
+    from s2hgrasp.metrics import cloud_diversity
+
+    d = cloud_diversity(
+        wrist=np.array([g["wrist"] for g in record["grasps"]]),
+        global_orient=np.array([g["global_orient"] for g in record["grasps"]]),
+        hand_pose=np.array([g["hand_pose"] for g in record["grasps"]]),
+    )
+    block = record["per_cloud_diversity"]
+    assert block["grasps"] == 3 and block["distinct"] == d.distinct
+    assert block["wrist_spread"] == pytest.approx(d.wrist_spread, abs=1e-6)
+    assert block["mean_pairwise_rotation"] == pytest.approx(d.rotation_spread, abs=1e-5)
+    assert block["at_least_3_distinct"] == (d.distinct >= 3)
+    assert "per-cloud diversity:" in r.stdout
 
 
 def test_depth_image_gives_the_same_cloud_and_grasps(tmp_path, model):
@@ -231,6 +252,7 @@ def test_existing_output_folder_needs_overwrite(tmp_path, checkpoint, script, ca
                      "notes.txt", "viewer.html"]  # fmt: skip
     assert (out / "notes.txt").read_text() == "mine"
     assert json.loads((out / "grasps.json").read_text())["sampling"]["num"] == 1
+    assert json.loads((out / "grasps.json").read_text())["per_cloud_diversity"] is None
     assert _leftovers(tmp_path) == []
 
 

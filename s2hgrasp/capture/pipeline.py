@@ -8,10 +8,12 @@ writes into ``out_dir``:
 - ``grasps.json``: every grasp's 61-vector and its named fields (betas, hand_pose,
   global_orient, transl), the wrist and fingertip positions, its clearance above the table
   plane and its distance to the object points, plus the table plane, the input, the
-  preprocessing counts and the sampling settings; all camera frame (OpenCV), metres / radians;
+  preprocessing counts, the sampling settings and ``per_cloud_diversity``, the spread of the K
+  grasps (:func:`per_cloud_block`; null for K = 1); all camera frame (OpenCV), metres / radians;
 - ``cloud.npz``: the model's input cloud (``points``, ``labels``, ``table_plane``);
-- ``scene.png``: the cloud with the hands, rendered from the sensor's side;
-- ``viewer.html``: the same scene in a self-contained interactive viewer.
+- ``scene.png``: the object points, the table and every hand from two viewpoints side by side,
+  grasp k in colour k of ``s2hgrasp.viz.palette`` (``s2hgrasp.viz.grasp_views``);
+- ``viewer.html``: the same scene in a self-contained interactive viewer, the same colours.
 
 Nothing partial is ever left: all files are written into a hidden staging folder, which is
 renamed onto ``out_dir`` only when everything succeeded (a failure removes it). Bad input raises
@@ -40,6 +42,7 @@ from s2hgrasp.config import config_to_dict
 from s2hgrasp.hand.params import BETAS, GLOBAL_ORIENT, HAND_POSE, TRANSL
 from s2hgrasp.inference import GraspResult, generate_grasps
 from s2hgrasp.sampling import SamplingConfig, generator_refusal
+from s2hgrasp.viz.palette import OBJECT_POINTS_RGB, TABLE_POINTS_RGB, grasp_color
 
 __all__ = [
     "OBJECT_RGB",
@@ -47,13 +50,13 @@ __all__ = [
     "SampleOutputs",
     "describe_grasps",
     "load_sampling_model",
+    "per_cloud_block",
     "sample_capture",
     "write_outputs",
 ]
 
-OBJECT_RGB = (0.85, 0.25, 0.2)
-TABLE_RGB = (0.55, 0.55, 0.6)
-HAND_RGB = (0.93, 0.75, 0.62)
+OBJECT_RGB = OBJECT_POINTS_RGB
+TABLE_RGB = TABLE_POINTS_RGB
 
 
 @dataclasses.dataclass
@@ -76,7 +79,8 @@ class SampleConfig:
 
 @dataclasses.dataclass(frozen=True)
 class SampleOutputs:
-    """What ``sample_capture`` produced: the folder, its files and the results."""
+    """What ``sample_capture`` produced: the folder, its files and the results (record: the
+    content of grasps.json)."""
 
     out_dir: Path
     meshes: tuple[Path, ...]
@@ -86,6 +90,7 @@ class SampleOutputs:
     html: Path
     scene: PreparedScene
     grasps: GraspResult
+    record: dict[str, Any] = dataclasses.field(default_factory=dict)
 
 
 def load_sampling_model(checkpoint: str | Path, *, device: str = "auto") -> nn.Module:
@@ -148,6 +153,41 @@ def describe_grasps(*, grasps: GraspResult, scene: PreparedScene) -> list[dict[s
     return out
 
 
+def per_cloud_block(grasps: GraspResult) -> dict[str, Any] | None:
+    """The spread of the K grasps of this one cloud (``s2hgrasp.metrics.cloud_diversity``), for
+    grasps.json; None for K = 1.
+
+    wrist_spread: metres, RMS distance of the wrist joints from their mean;
+    mean_pairwise_rotation: radians, mean angle between two grasps' global orientations;
+    axis_var / angle_var: σ²_axis / σ²_angle of the finger joints within the cloud (raw, the
+    tables print them ×10⁻²); distinct: clusters under complete linkage where two grasps are one
+    when their wrists are within ``same_wrist`` (2 cm) AND their orientations within
+    ``same_angle`` (30°); at_least_3_distinct: distinct ≥ 3.
+    """
+    from s2hgrasp.metrics.diversity import MIN_DISTINCT, SAME_ANGLE, SAME_WRIST, cloud_diversity
+
+    K = len(grasps.hand)
+    if K < 2:
+        return None
+    H = np.asarray(grasps.hand, dtype=np.float64)
+    d = cloud_diversity(
+        wrist=np.asarray(grasps.joints[:, 0], dtype=np.float64),
+        global_orient=H[:, GLOBAL_ORIENT],
+        hand_pose=H[:, HAND_POSE],
+    )
+    return {
+        "grasps": K,
+        "wrist_spread": d.wrist_spread,
+        "mean_pairwise_rotation": d.rotation_spread,
+        "axis_var": d.axis_var,
+        "angle_var": d.angle_var,
+        "distinct": d.distinct,
+        "at_least_3_distinct": d.distinct >= MIN_DISTINCT,
+        "same_wrist": SAME_WRIST,
+        "same_angle": SAME_ANGLE,
+    }
+
+
 def _finite_or_none(x: np.ndarray | None, k: int) -> float | None:
     return None if x is None or not np.isfinite(x[k]) else float(x[k])
 
@@ -172,60 +212,29 @@ def _write_obj(path: Path, vertices: np.ndarray, faces: np.ndarray) -> None:
 
 
 def _render_png(path: Path, *, scene: PreparedScene, grasps: GraspResult) -> None:
-    """One tile per grasp (up to 8): the hand with the object and the table around it, seen
-    from 75° around the table normal from the sensor's side, a little above the table, so the
-    hand does not hide the object it holds."""
+    """scene.png, 800 × 600: every grasp (colour k for grasp k) with the object points and the
+    table around them, from two viewpoints side by side (``s2hgrasp.viz.grasp_views``)."""
     from s2hgrasp.capture.io import quiet_native_output
 
     with quiet_native_output():  # pybullet prints its build time when first imported
         import pybullet  # noqa: F401
 
-    from s2hgrasp.viz.render import (
-        RenderMesh,
-        RenderPoints,
-        View,
-        contact_sheet,
-        render_meshes,
-        save_png,
-    )
+    from s2hgrasp.viz.grasp_views import grasp_views_image
+    from s2hgrasp.viz.render import save_png
 
     obj = scene.points[scene.labels == 1]
-    table = scene.points[scene.labels == 0]
-    centre = obj.mean(axis=0).astype(np.float64)
-    up = np.asarray(scene.table_plane[:3], dtype=np.float64)
-    # The camera sits at the origin: the sensor's side, flattened onto the table, turned 50°.
-    side = -centre - (-centre @ up) * up
-    side /= max(float(np.linalg.norm(side)), 1e-9)
-    angle = np.deg2rad(75.0)
-    turned = np.cos(angle) * side + np.sin(angle) * np.cross(up, side)
-    direction = turned + 0.45 * up
-    shown = min(len(grasps.vertices), 8)
-    columns = min(shown, 4)
-    width, height = (800 // columns, 560 // ((shown + columns - 1) // columns) - 22)
-    tiles, labels = [], []
-    for i in range(shown):
-        hand = grasps.vertices[i].astype(np.float64)
-        near = np.concatenate([obj.astype(np.float64), hand])
-        reach = max(float(np.linalg.norm(near - centre, axis=1).max()), 0.08)
-        around = table[np.linalg.norm(table - centre, axis=1) <= 0.8 * reach]
-        tiles.append(
-            render_meshes(
-                meshes=[RenderMesh(hand, grasps.faces, (*HAND_RGB, 1.0))],
-                point_clouds=[
-                    RenderPoints(obj, (*OBJECT_RGB, 1.0), 0.002),
-                    RenderPoints(around, (*TABLE_RGB, 1.0), 0.0015),
-                ],
-                view=View(direction=tuple(direction), up=tuple(up), margin=0.9, fov_deg=40.0),
-                width=width,
-                height=height,
-            )
-        )
-        labels.append(f"grasp {i}")
-    sheet = contact_sheet(images=tiles, labels=labels, columns=columns)
-    canvas = np.full((600, 800, 3), 255, dtype=np.uint8)  # a fixed 800 x 600 picture
-    h, w = min(sheet.shape[0], 600), min(sheet.shape[1], 800)
-    canvas[:h, :w] = sheet[:h, :w]
-    save_png(image=canvas, path=path)
+    image = grasp_views_image(
+        object_points=obj,
+        table_points=scene.points[scene.labels == 0],
+        hand_vertices=grasps.vertices,
+        hand_faces=grasps.faces,
+        up=np.asarray(scene.table_plane[:3], dtype=np.float64),
+        toward_sensor=-obj.mean(axis=0).astype(np.float64),  # the camera sits at the origin
+        plane_offset=float(scene.table_plane[3]),
+        width=800,
+        height=600,
+    )
+    save_png(image=image, path=path)
 
 
 def write_outputs(
@@ -262,6 +271,7 @@ def write_outputs(
                      "steps": grasps.steps, "eta": grasps.eta, "seed": grasps.seed,
                      "guidance_applied": grasps.guidance_mode,
                      "guidance": config_to_dict(grasps.sampling.guidance)},
+        "per_cloud_diversity": per_cloud_block(grasps),
         "grasps": describe_grasps(grasps=grasps, scene=scene),
     }  # fmt: skip
     (folder / "grasps.json").write_text(json.dumps(record, indent=2) + "\n")
@@ -275,7 +285,7 @@ def write_outputs(
             ViewerPoints("table points", scene.points[scene.labels == 0], TABLE_RGB),
         ],
         meshes=[
-            ViewerMesh(f"grasp {k}", v, grasps.faces, HAND_RGB)
+            ViewerMesh(f"grasp {k}", v, grasps.faces, grasp_color(k))
             for k, v in enumerate(grasps.vertices)
         ],
     )
@@ -375,7 +385,9 @@ def sample_capture(
     }
     tmp = _staging_dir(out_dir)
     try:
-        write_outputs(tmp, scene=scene, grasps=grasps, header=header, render_png=config.render_png)
+        record = write_outputs(
+            tmp, scene=scene, grasps=grasps, header=header, render_png=config.render_png
+        )
         _publish(tmp, out_dir)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
@@ -390,4 +402,5 @@ def sample_capture(
         html=out_dir / "viewer.html",
         scene=scene,
         grasps=grasps,
+        record=record,
     )
