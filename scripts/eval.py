@@ -11,8 +11,9 @@
 --guidance none|guided|refined sets the physics guidance of every method (default none: the
 generators as trained); CKPT@MODE sets one method's, so one checkpoint can be scored as "Ours"
 and "Ours + guidance + refinement". --sampler ddim|dpmsolver++ and --steps N choose the solver
-(--ddim-steps is the old name of --steps), --eta E the DDIM η. The guidance settings go into
-summary.json.
+(--ddim-steps is the old name of --steps), --eta E the DDIM η, --repulsion W the weight of
+the repulsion between the grasps of one scene in guided / refined sampling (default 0, off).
+The guidance settings go into summary.json.
 
 Per-cloud diversity: every method draws max(K, D) grasps per scene in one sampling call
 (--samples K, --diversity-samples D, default 8; guidance and refinement apply to all of them);
@@ -86,6 +87,11 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--steps", type=int, help="solver steps (default: the model's)")
     p.add_argument("--ddim-steps", dest="steps", type=int, help=argparse.SUPPRESS)  # old name
     p.add_argument("--eta", type=float, help="DDIM eta (default: the model's)")
+    p.add_argument(
+        "--repulsion",
+        type=float,
+        help="weight of the repulsion between a scene's grasps in guidance (default 0: off)",
+    )
     p.add_argument("--batch-size", type=int, default=16, help="scenes per sampling batch")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--metrics", default="all", help="comma-separated metric names, or all")
@@ -151,6 +157,8 @@ def _check_args(args: argparse.Namespace) -> Path:
         fail(f"--diversity-samples must be >= 0, got {args.diversity_samples}")
     if args.eta is not None and args.eta < 0:
         fail(f"--eta must be >= 0, got {args.eta}")
+    if args.repulsion is not None and not args.repulsion >= 0:
+        fail(f"--repulsion must be >= 0, got {args.repulsion}")
     for flag, folder in (("--objects", args.objects), ("--data", args.data)):
         if folder is not None and not Path(folder).is_dir():
             fail(f"{flag} {folder} is not a folder")
@@ -218,6 +226,8 @@ def main(argv: list[str] | None = None) -> int:
         eta=args.eta,
         guidance=GuidanceConfig(mode=args.guidance),
     )
+    if args.repulsion is not None:
+        sampling.guidance.weights.repulsion = args.repulsion
     options = EvalOptions(
         samples=args.samples,
         diversity_samples=args.diversity_samples,

@@ -9,7 +9,8 @@ Columns (s2hgrasp/engine/benchmark.py): View — Ours (configs/small_cpu.yaml), 
 without Global Perception, Ours without the hand encoder; Object — Ours, GC, PCN + GC, PCN + DG
 (after the PCN of configs/small/pcn_object.yaml). A killed run resumes where it stopped; finished
 runs are not trained again. The evaluation writes outputs/eval/small_<split>_benchmark/ (table.md,
-targets.md, summary.json, per-category table, trade-off plot, renders).
+targets.md, summary.json, per-category table, trade-off plot, renders). --guidance, --sampler,
+--steps, --eta, --diversity-samples and --repulsion are passed on to scripts/eval.py.
 """
 
 from __future__ import annotations
@@ -48,6 +49,15 @@ def main(argv: list[str] | None = None) -> int:
     )
     p.add_argument("--sampler", choices=("ddim", "dpmsolver++"), help="solver of the eval step")
     p.add_argument("--steps", type=int, help="solver steps of the eval step")
+    p.add_argument("--eta", type=float, help="DDIM eta of the eval step (default: the model's)")
+    p.add_argument(
+        "--diversity-samples",
+        type=int,
+        help="grasps drawn per scene for the per-cloud diversity (default: eval.py's, 8)",
+    )
+    p.add_argument(
+        "--repulsion", type=float, help="repulsion weight of the eval step's guidance (default 0)"
+    )
     p.add_argument("--log-dir", default="logs", help="one training log per run")
     p.add_argument("--train-only", action="store_true")
     p.add_argument("--eval-only", action="store_true")
@@ -70,9 +80,9 @@ def main(argv: list[str] | None = None) -> int:
         workers=args.workers,
         guidance_columns=args.guidance_columns,
     )
-    for flag in ("guidance", "sampler", "steps"):
+    for flag in ("guidance", "sampler", "steps", "eta", "diversity_samples", "repulsion"):
         if getattr(args, flag) is not None:
-            command += [f"--{flag}", str(getattr(args, flag))]
+            command += [f"--{flag.replace('_', '-')}", str(getattr(args, flag))]
     if args.dry_run:
         for t in trainings:
             state = "done" if training_done(t) else "to train"
