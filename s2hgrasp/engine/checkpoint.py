@@ -3,9 +3,11 @@
 A checkpoint holds everything needed to continue a run exactly or to use its model without the
 YAML it came from (the nanoGPT habit): the resolved config as a plain dict, the model
 weights, the optimizer and LR-scheduler states, the epoch / step / position inside the epoch,
-the random-number states of every process (python, numpy, torch CPU, torch CUDA) and the last
-validation metrics. Files are written atomically (temporary name, then rename), so a job killed
-while saving leaves the previous checkpoint intact.
+the random-number states of every process (python, numpy, torch CPU, torch CUDA), the last
+validation metrics and, when the run keeps one, the moving average (EMA) of the weights, which
+the loader and the export use in place of the raw weights. Files are written atomically
+(temporary name, then rename), so a job killed while saving leaves the previous checkpoint
+intact.
 
 Everything is stored as tensors and plain Python values, so ``torch.load(weights_only=True)``
 reads it: loading a checkpoint never executes pickled code.
@@ -24,7 +26,7 @@ import sys
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import torch
@@ -64,6 +66,18 @@ class Checkpoint:
     metrics: dict[str, float]
     # Per rank: the running sums behind the next log lines, so a resumed run logs the same.
     accumulators: list[dict[str, Any]]
+    # The weights' moving average: {"decay": float, "updates": int, "model": state dict};
+    # None when the run keeps none (or wrote the file before there was one).
+    ema: dict[str, Any] | None = None
+
+    def weights(self, which: Literal["ema", "raw"] = "ema") -> dict[str, torch.Tensor]:
+        """The weights to use: the moving average when the file holds one (``which="ema"``),
+        else the raw trained weights."""
+        if which not in ("ema", "raw"):
+            raise ValueError(f"weights must be 'ema' or 'raw', got {which!r}")
+        if which == "ema" and self.ema is not None:
+            return self.ema["model"]
+        return self.model
 
 
 @dataclasses.dataclass
@@ -123,6 +137,7 @@ def save_checkpoint(
     rng: list[dict[str, Any]] | None = None,
     metrics: dict[str, float] | None = None,
     accumulators: list[dict[str, Any]] | None = None,
+    ema: dict[str, Any] | None = None,
 ) -> None:
     """Write a checkpoint atomically.
 
@@ -130,6 +145,7 @@ def save_checkpoint(
     model: the bare model (not a DDP wrapper; pass ``model.module``).
     rng: per-rank states from :func:`capture_rng`, gathered to the saving rank.
     accumulators: per-rank running sums of the training loop's logs (tensors and numbers).
+    ema: the weights' moving average, ``{"decay", "updates", "model"}`` (see ``Checkpoint``).
     """
     if isinstance(model, nn.parallel.DistributedDataParallel):
         raise TypeError("save_checkpoint: pass the bare model (ddp.module), not the DDP wrapper")
@@ -143,10 +159,21 @@ def save_checkpoint(
         "rng": list(rng or []),
         "metrics": {k: float(v) for k, v in (metrics or {}).items()},
         "accumulators": list(accumulators or []),
+        "ema": _cpu_ema(ema),
         "torch_version": str(torch.__version__),
     }
     with atomic_path(path) as tmp:
         torch.save(payload, tmp)
+
+
+def _cpu_ema(ema: dict[str, Any] | None) -> dict[str, Any] | None:
+    if ema is None:
+        return None
+    return {
+        "decay": float(ema["decay"]),
+        "updates": int(ema["updates"]),
+        "model": {k: v.detach().cpu() for k, v in ema["model"].items()},
+    }
 
 
 def read_checkpoint(path: str | Path) -> Checkpoint:
@@ -169,6 +196,7 @@ def read_checkpoint(path: str | Path) -> Checkpoint:
         rng=payload["rng"],
         metrics=payload["metrics"],
         accumulators=payload.get("accumulators", []),
+        ema=payload.get("ema"),
     )
 
 
@@ -399,14 +427,23 @@ def remove_stale_temp_files(run_dir: str | Path) -> list[Path]:
     return removed
 
 
-def export_checkpoint(src: str | Path, dst: str | Path, *, half: bool = False) -> Path:
+def export_checkpoint(
+    src: str | Path,
+    dst: str | Path,
+    *,
+    half: bool = False,
+    weights: Literal["ema", "raw"] = "ema",
+) -> Path:
     """Write a model-only copy of a checkpoint (to ship or share): the config, the weights, the
     train state and last metrics; no optimizer, scheduler, RNG or log state, so it cannot resume
     training but loads with :func:`load_checkpoint` like any other. half: store floating-point
-    weights as float16 (restored to float32 on load by ``load_state_dict``)."""
+    weights as float16 (restored to float32 on load by ``load_state_dict``). weights: "ema"
+    exports the moving average when the checkpoint has one (else the raw weights), "raw" the
+    trained weights themselves."""
     ckpt = read_checkpoint(src)
     weights = {
-        k: (v.half() if half and v.is_floating_point() else v) for k, v in ckpt.model.items()
+        k: (v.half() if half and v.is_floating_point() else v)
+        for k, v in ckpt.weights(weights).items()
     }
     payload = {
         "format": CHECKPOINT_FORMAT,
@@ -444,10 +481,13 @@ def load_checkpoint(
     overrides: tuple[str, ...] = (),
     config_cls: type[Any] | None = None,
     build_model: Callable[[Any], nn.Module] | None = None,
+    weights: Literal["ema", "raw"] = "ema",
 ) -> LoadedCheckpoint:
     """Rebuild the model from a checkpoint alone: the one loader for train, evaluate and sample.
 
     overrides: ``key=value`` strings applied to the stored config before it is rebuilt.
+    weights: "ema" loads the moving average of a training checkpoint that keeps one (else the
+        raw weights), "raw" the trained weights themselves.
     config_cls, build_model: default to :class:`~s2hgrasp.engine.config.TrainConfig` and the
         S2HGrasp network built from ``cfg.model``; tests pass their own.
     The model is returned in eval mode on ``device``.
@@ -462,7 +502,7 @@ def load_checkpoint(
         raise ConfigError(f"checkpoint {path}: {exc}") from None
     build = build_model if build_model is not None else _default_build_model
     model = build(cfg)
-    model.load_state_dict(ckpt.model)
+    model.load_state_dict(ckpt.weights(weights))
     model.to(device).eval()
     return LoadedCheckpoint(model=model, cfg=cfg, state=ckpt.state, checkpoint=ckpt)
 

@@ -80,7 +80,21 @@ class RunConfig:
     ``ckpt_last.pt`` and every ``keep_every_epochs``-th ``ckpt_epochNNNN.pt``.
     ``device: auto`` picks CUDA when available, else the CPU. ``num_threads: 0`` keeps torch's
     default intra-op thread count (one per core; under ``torchrun`` with several processes
-    torchrun sets ``OMP_NUM_THREADS=1`` unless the caller sets it).
+    torchrun sets ``OMP_NUM_THREADS=1`` unless the caller sets it); ``num_threads: N`` uses N.
+
+    ``ema_decay``: an exponential moving average of the weights (and buffers: BatchNorm
+    statistics) is updated after every optimizer step, saved in each checkpoint and used for
+    validation, export and sampling; 0 turns it off. Update n (from 0) uses the decay
+    ``min(ema_decay, (1 + n) / (10 + n))`` (the ``num_updates`` warm-up of TensorFlow's
+    ``ExponentialMovingAverage``), so a short run's average is not dominated by its
+    initial weights. It never changes the trained weights themselves.
+
+    ``lr_schedule``: ``constant`` keeps the learning rate of ``optim.lr`` between the epoch
+    milestones of ``schedule`` (the paper's step schedule, stepped once per epoch);
+    ``warmup_cosine`` sets it per optimizer step instead: a linear warm-up over
+    ``warmup_steps`` steps to ``optim.lr``, then a half cosine to 0 at the end of
+    ``schedule.epochs`` epochs (``schedule.max_steps`` stops a run early without resizing it);
+    milestones are then unused.
     """
 
     name: str = "s2hgrasp"
@@ -99,6 +113,9 @@ class RunConfig:
     # contact and penetration depth against the object mesh (0: losses only).
     val_metric_scenes: int = 32
     val_ddim_steps: int = 20
+    ema_decay: float = 0.999
+    lr_schedule: Literal["constant", "warmup_cosine"] = "constant"
+    warmup_steps: int = 0
 
 
 class EngineSections(Protocol):

@@ -19,13 +19,18 @@ A dataset whose ``__getitem__`` draws random numbers (augmentation) resumes exac
 boundaries; mid-epoch, only if its randomness depends on the index alone.
 
 The schedule follows the paper (Sec. 5): Adam, lr 1e-4, halved after epochs 100, 160, 180; the
-scheduler steps once per epoch. :func:`train` builds the S2HGrasp model and dataset from a
-:class:`~s2hgrasp.engine.config.TrainConfig` and calls :func:`fit`.
+scheduler steps once per epoch. ``run.lr_schedule: warmup_cosine`` replaces it by a linear
+warm-up and a cosine decay stepped once per optimizer step. ``run.ema_decay > 0`` keeps a moving
+average of the weights (:func:`build_ema`), updated after every optimizer step, checkpointed
+with the rest and used for validation; a run resumed from a checkpoint written without one
+starts it from the checkpoint's weights. :func:`train` builds the S2HGrasp model and dataset
+from a :class:`~s2hgrasp.engine.config.TrainConfig` and calls :func:`fit`.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 import os
 import time
 from collections import Counter
@@ -36,6 +41,7 @@ from typing import Any
 import numpy as np
 import torch
 from torch import nn
+from torch.optim.swa_utils import AveragedModel
 from torch.utils.data import DataLoader, Dataset, Subset
 
 from s2hgrasp.cli import check_writable_dir
@@ -56,6 +62,7 @@ from s2hgrasp.engine.checkpoint import (
 from s2hgrasp.engine.config import (
     EngineSections,
     OptimConfig,
+    RunConfig,
     ScheduleConfig,
     TrainConfig,
     config_from_dict,
@@ -131,12 +138,86 @@ def build_optimizer(cfg: OptimConfig, params: Any) -> torch.optim.Optimizer:
 
 
 def build_scheduler(
-    cfg: ScheduleConfig, optimizer: torch.optim.Optimizer
-) -> torch.optim.lr_scheduler.MultiStepLR:
-    """lr × gamma after each milestone epoch (stepped once per epoch)."""
-    return torch.optim.lr_scheduler.MultiStepLR(
-        optimizer, milestones=list(cfg.milestones), gamma=cfg.gamma
+    cfg: ScheduleConfig,
+    optimizer: torch.optim.Optimizer,
+    *,
+    run: RunConfig | None = None,
+    total_steps: int | None = None,
+) -> torch.optim.lr_scheduler.LRScheduler:
+    """The learning-rate schedule of ``run.lr_schedule`` (``constant`` when run is None).
+
+    constant: lr × gamma after each milestone epoch (``MultiStepLR``, stepped once per epoch).
+    warmup_cosine: ``LambdaLR`` stepped once per optimizer step, with factor
+    :func:`warmup_cosine_factor` of the step; total_steps: the run's optimizer steps.
+    """
+    if run is None or run.lr_schedule == "constant":
+        return torch.optim.lr_scheduler.MultiStepLR(
+            optimizer, milestones=list(cfg.milestones), gamma=cfg.gamma
+        )
+    if run.lr_schedule != "warmup_cosine":
+        raise ValueError(f"run.lr_schedule: constant or warmup_cosine, not {run.lr_schedule}")
+    if total_steps is None:
+        raise ValueError("the warmup_cosine schedule needs the run's total_steps")
+    warmup = run.warmup_steps
+    return torch.optim.lr_scheduler.LambdaLR(
+        optimizer, lambda step: warmup_cosine_factor(step, warmup=warmup, total=total_steps)
     )
+
+
+def warmup_cosine_factor(step: int, *, warmup: int, total: int) -> float:
+    """The lr factor of optimizer step ``step`` (from 0): ``(step + 1) / warmup`` during the
+    ``warmup`` first steps, then ``(1 + cos(π p)) / 2`` with p going from 0 at step ``warmup``
+    to 1 at step ``total`` (0 from there on)."""
+    if step < warmup:
+        return (step + 1) / warmup
+    p = min(1.0, (step - warmup) / max(total - warmup, 1))
+    return 0.5 * (1.0 + math.cos(math.pi * p))
+
+
+def _per_step_schedule(run: RunConfig) -> bool:
+    return run.lr_schedule == "warmup_cosine"
+
+
+_MultiAvgFn = Callable[[list[torch.Tensor], list[torch.Tensor], Any], None]
+
+
+def _ema_multi_avg_fn(decay: float) -> _MultiAvgFn:
+    """``AveragedModel``'s update, torch's ``get_ema_multi_avg_fn`` plus the ``num_updates``
+    warm-up of the decay; integer buffers (BatchNorm's batch counter) are copied."""
+
+    @torch.no_grad()
+    def update(ema: list[torch.Tensor], current: list[torch.Tensor], n: Any) -> None:
+        if not torch.is_floating_point(ema[0]):
+            for e, c in zip(ema, current, strict=True):
+                e.copy_(c)
+            return
+        n = int(n)  # AveragedModel passes the updates done so far (>= 1 here)
+        d = min(decay, (1 + n) / (10 + n))
+        torch._foreach_lerp_(ema, current, 1.0 - d)
+
+    return update
+
+
+def build_ema(model: nn.Module, decay: float) -> AveragedModel:
+    """A moving average of ``model``'s parameters and buffers, ``update_parameters(model)``
+    after each optimizer step (the first call copies the weights). Decay of update n:
+    ``min(decay, (1 + n) / (10 + n))``; ``.module`` is the averaged model."""
+    if not 0.0 < decay < 1.0:
+        raise ValueError(f"run.ema_decay must be in (0, 1) (0 turns it off), got {decay}")
+    ema = AveragedModel(model, multi_avg_fn=_ema_multi_avg_fn(decay), use_buffers=True)
+    ema.requires_grad_(False)
+    return ema
+
+
+def ema_state(ema: AveragedModel, decay: float) -> dict[str, Any]:
+    """What a checkpoint stores of the average: decay, updates so far and the weights."""
+    return {"decay": decay, "updates": int(ema.n_averaged), "model": ema.module.state_dict()}
+
+
+def load_ema_state(ema: AveragedModel, saved: dict[str, Any]) -> None:
+    """Put a checkpoint's average (``ema_state``) back, exactly."""
+    ema.module.load_state_dict(saved["model"])
+    ema.n_averaged.fill_(int(saved["updates"]))
 
 
 class _StageModule(nn.Module):
@@ -214,6 +295,15 @@ def _batch_len(batch: Any) -> int:
         if isinstance(v, torch.Tensor):
             return int(v.shape[0])
     raise TypeError("a batch needs a length or at least one tensor field")
+
+
+def _check_run_options(run: RunConfig) -> None:
+    if not 0.0 <= run.ema_decay < 1.0:
+        raise ValueError(f"run.ema_decay must be in [0, 1) (0: off), got {run.ema_decay}")
+    if run.warmup_steps < 0:
+        raise ValueError(f"run.warmup_steps must be >= 0, got {run.warmup_steps}")
+    if run.num_threads < 0:
+        raise ValueError(f"run.num_threads must be >= 0 (0: torch's default), {run.num_threads}")
 
 
 def _configure_torch(cfg: EngineSections, env: DistEnv) -> None:
@@ -304,12 +394,33 @@ def _fit(
     collate_fn: Callable[[list[Any]], Any] | None,
 ) -> FitResult:
     run_dir = run_dir_of(cfg)
+    _check_run_options(cfg.run)
     _configure_torch(cfg, env)
     seed_everything(cfg.run.seed + env.rank)
 
+    sampler = ResumableDistributedSampler(
+        train_set,  # type: ignore[arg-type]
+        num_replicas=env.world_size,
+        rank=env.rank,
+        shuffle=True,
+        seed=cfg.run.seed,
+        drop_last=True,
+    )
+    batches_per_epoch = sampler.num_samples // cfg.data.batch_size
+    if batches_per_epoch == 0:
+        raise ValueError(
+            f"the training set ({len(train_set)} samples over {env.world_size} process(es)) "  # type: ignore[arg-type]
+            f"is smaller than one batch of {cfg.data.batch_size}"
+        )
+    max_steps = cfg.schedule.max_steps
+    # The cosine spans the run's epochs; max_steps only stops it early (like a kill).
+    total_steps = cfg.schedule.epochs * batches_per_epoch
+    per_step_lr = _per_step_schedule(cfg.run)
+
     model.to(env.device)
     optimizer = build_optimizer(cfg.optim, model.parameters())
-    scheduler = build_scheduler(cfg.schedule, optimizer)
+    scheduler = build_scheduler(cfg.schedule, optimizer, run=cfg.run, total_steps=total_steps)
+    ema = build_ema(model, cfg.run.ema_decay) if cfg.run.ema_decay > 0 else None
     state = TrainState()
     metrics: dict[str, float] = {}
     acc = _Accumulators()
@@ -318,11 +429,38 @@ def _fit(
         check_resumable(ckpt, path=resume, config=cfg)
         model.load_state_dict(ckpt.model)
         optimizer.load_state_dict(ckpt.optimizer)
+        saved_per_step = "milestones" not in ckpt.scheduler
+        if saved_per_step != per_step_lr:
+            saved = "warmup_cosine" if saved_per_step else "constant"
+            raise ValueError(
+                f"{resume}: the run was trained with run.lr_schedule={saved}; resume it with the "
+                f"same schedule, not {cfg.run.lr_schedule}"
+            )
         scheduler.load_state_dict(ckpt.scheduler)
-        # The optimizer's current lr is the checkpoint's; future milestones follow the config
-        # (so ``schedule.milestones`` / ``schedule.epochs`` can be changed when extending a run).
-        scheduler.milestones = Counter(cfg.schedule.milestones)
-        scheduler.gamma = cfg.schedule.gamma
+        if per_step_lr:
+            # The lr of the next step from the config's schedule (the same as the checkpoint's
+            # unless schedule.epochs or run.warmup_steps changed to extend the run).
+            for group, base, f in zip(
+                optimizer.param_groups, scheduler.base_lrs, scheduler.lr_lambdas, strict=True
+            ):
+                group["lr"] = base * f(scheduler.last_epoch)
+        else:
+            # The optimizer's current lr is the checkpoint's; future milestones follow the
+            # config (so ``schedule.milestones`` / ``epochs`` can change when extending a run).
+            scheduler.milestones = Counter(cfg.schedule.milestones)
+            scheduler.gamma = cfg.schedule.gamma
+        if ema is not None:
+            if ckpt.ema is not None:
+                load_ema_state(ema, ckpt.ema)
+            else:
+                ema.update_parameters(model)  # the first update copies the weights
+                if env.is_main:
+                    print(
+                        f"note: {resume} holds no weight average (EMA); starting one from its "
+                        f"weights (run.ema_decay={cfg.run.ema_decay})"
+                    )
+        elif ckpt.ema is not None and env.is_main:
+            print(f"note: run.ema_decay=0: the weight average of {resume} is not continued")
         state = dataclasses.replace(ckpt.state)
         metrics = dict(ckpt.metrics)
         if env.rank < len(ckpt.accumulators):
@@ -354,14 +492,6 @@ def _fit(
             find_unused_parameters=find_unused_parameters,
         )
 
-    sampler = ResumableDistributedSampler(
-        train_set,  # type: ignore[arg-type]
-        num_replicas=env.world_size,
-        rank=env.rank,
-        shuffle=True,
-        seed=cfg.run.seed,
-        drop_last=True,
-    )
     generator = torch.Generator()
     loader = DataLoader(
         train_set,
@@ -374,13 +504,6 @@ def _fit(
         pin_memory=env.device.type == "cuda",
         collate_fn=collate_fn,
     )
-    batches_per_epoch = sampler.num_samples // cfg.data.batch_size
-    if batches_per_epoch == 0:
-        raise ValueError(
-            f"the training set ({len(train_set)} samples over {env.world_size} process(es)) "  # type: ignore[arg-type]
-            f"is smaller than one batch of {cfg.data.batch_size}"
-        )
-    max_steps = cfg.schedule.max_steps
 
     def checkpoint(path: Path) -> None:
         rng = gather_objects(capture_rng(), env)
@@ -396,6 +519,7 @@ def _fit(
                 rng=rng,
                 metrics=metrics,
                 accumulators=saved_acc,
+                ema=ema_state(ema, cfg.run.ema_decay) if ema is not None else None,
             )
         barrier(env)
 
@@ -428,6 +552,10 @@ def _fit(
             if cfg.optim.grad_clip_norm is not None:
                 nn.utils.clip_grad_norm_(model.parameters(), cfg.optim.grad_clip_norm)
             optimizer.step()
+            if per_step_lr:
+                scheduler.step()
+            if ema is not None:
+                ema.update_parameters(model)
             state.step += 1
             state.samples_in_epoch += cfg.data.batch_size
             acc.add(terms)
@@ -446,7 +574,8 @@ def _fit(
             checkpoint(last_ckpt)  # stopped by max_steps, part-way through the epoch
             break
 
-        scheduler.step()
+        if not per_step_lr:
+            scheduler.step()
         state.epoch += 1
         state.samples_in_epoch = 0
         elapsed = time.perf_counter() - t0
@@ -461,7 +590,8 @@ def _fit(
 
         every = cfg.run.val_every_epochs
         if val_set is not None and every > 0 and (state.epoch % every == 0 or _is_last(cfg, state)):
-            metrics = _validate(cfg, model, val_set, env, validator, stage_forward, collate_fn)
+            eval_model = ema.module if ema is not None else model
+            metrics = _validate(cfg, eval_model, val_set, env, validator, stage_forward, collate_fn)
             log.log(kind="val", epoch=state.epoch, step=state.step, values=metrics)
         checkpoint(last_ckpt)
         keep = cfg.run.keep_every_epochs

@@ -69,10 +69,16 @@ def test_pretrain_then_full_then_rebuild(tmp_path):
     res_full = fit(cfg=full, model=net, train_set=data)
     assert res_full.state.step == 2
 
-    # The one loader rebuilds the network from the checkpoint alone and it samples grasps.
+    # The one loader rebuilds the network from the checkpoint alone and it samples grasps:
+    # with the weight average by default, with the trained weights on request.
+    raw = load_checkpoint(res_full.last_checkpoint, weights="raw")
+    for k, v in net.state_dict().items():
+        assert torch.equal(raw.model.state_dict()[k], v)
     loaded = load_checkpoint(res_full.last_checkpoint)
     assert loaded.cfg == dataclasses.replace(full)
-    for k, v in net.state_dict().items():
+    ema = read_checkpoint(res_full.last_checkpoint).ema
+    assert ema is not None and ema["updates"] == 2
+    for k, v in ema["model"].items():
         assert torch.equal(loaded.model.state_dict()[k], v)
     out = loaded.model.sample(data.batch["points"][:2], num_grasps=2, steps=2)
     assert out.hand.shape == (2, 2, 61) and torch.isfinite(out.hand).all()

@@ -18,9 +18,12 @@ def test_fit_learns_and_writes_the_run_directory(tmp_path, tiny_train_set, tiny_
     model = build_tiny(cfg)
     res = fit(cfg=cfg, model=model, train_set=tiny_train_set, val_set=tiny_val_set)
     assert res.state.epoch == 4 and res.state.step == 4 * 5 and res.state.samples_in_epoch == 0
-    # The last validation equals an independent evaluation of the trained model.
-    model.eval()
-    again = evaluate_losses(model, tiny_val_set, env=DistEnv(), batch_size=5)
+    # The last validation equals an independent evaluation of the trained model's weight
+    # average (run.ema_decay), which the checkpoint holds beside the raw weights.
+    averaged = build_tiny(cfg)
+    averaged.load_state_dict(read_checkpoint(res.last_checkpoint).ema["model"])
+    averaged.eval()
+    again = evaluate_losses(averaged, tiny_val_set, env=DistEnv(), batch_size=5)
     assert again == pytest.approx(res.metrics, rel=1e-5)
     names = sorted(p.name for p in res.run_dir.iterdir())
     assert names == [
