@@ -155,7 +155,9 @@ class EvalScene:
 
     scene: position in the scene set (the key of every record); points: (N, 3) float32;
     point_labels: (N,) uint8; table_plane: (4,) n·x + d = 0, n up; object_pose: (4, 4) object
-    mesh → camera; hand: (61,) the annotated grasp, or None (no annotations);
+    mesh → camera; hand: (61,) the annotated grasp, or None (no annotations); hand_pool:
+    (P, 61) every table-clear grasp the dataset stores for this view (the annotation first), or
+    None (a dataset built without the pool, or no annotations);
     sample_index: the dataset row (−1 for generated scenes); category_id: the dataset's class
     id, the GCP target (−1: none in the model's label space, as for mesh-folder scenes).
     """
@@ -171,6 +173,7 @@ class EvalScene:
     view_id: int
     hand: np.ndarray | None
     sample_index: int = -1
+    hand_pool: np.ndarray | None = None
     category_id: int = -1
 
 
@@ -313,8 +316,17 @@ class DatasetScenes:
             view_id=int(s.view_id),
             hand=s.hand.numpy(),
             sample_index=int(s.index),
+            hand_pool=self._pool(int(s.index)),
             category_id=int(s.category),
         )
+
+    def _pool(self, row: int) -> np.ndarray | None:
+        """(P, 61) the stored table-clear grasps of dataset row ``row``, or None."""
+        store = self.dataset.store
+        off = getattr(store, "hand_all_offsets", None)
+        if off is None:
+            return None
+        return np.asarray(store.hand_all[int(off[row]) : int(off[row + 1])], dtype=np.float32)
 
     def meshes(self, object_ids: set[str]) -> dict[str, Any]:
         from s2hgrasp.engine.quick_metrics import object_meshes
@@ -724,7 +736,12 @@ def evaluate_annotations(
     options: EvalOptions,
     batches: SceneBatches | None = None,
 ) -> list[GraspRecord]:
-    """The "GT" column: this shard's annotated grasps scored by the same code (one per scene)."""
+    """The "GT" column: this shard's annotated grasps scored by the same code (one per scene).
+
+    Its per-cloud diversity (when the scenes carry ``hand_pool`` and D ≥ 2) is that of the
+    scene's whole stored pool of table-clear grasps (P of them, "grasps per cloud"): what the
+    dataset offers a generator to learn, the reference for the methods' D draws.
+    """
     options.validate()
     if not scene_set.has_annotations:
         return []
@@ -732,7 +749,7 @@ def evaluate_annotations(
     scenes = [s for _, part in batches for s in part]
     if not scenes:
         return []
-    return _score_all(
+    records = _score_all(
         method=GT_METHOD,
         scenes=scenes,
         hands=np.stack([s.hand for s in scenes])[:, None],  # (S, 1, 61)
@@ -740,6 +757,14 @@ def evaluate_annotations(
         scene_set=scene_set,
         options=options,
     )
+    if options.diversity_samples >= 2:
+        pools = {s.scene: s.hand_pool for s in scenes}
+        for r in records:
+            pool = pools.get(r.scene)
+            if pool is not None and len(pool) >= 2:
+                d = per_cloud_diversity(hands=np.asarray(pool)[None], hand=hand)[0]
+                r.set_cloud(d, samples=len(pool))
+    return records
 
 
 def badness(record: GraspRecord) -> float:

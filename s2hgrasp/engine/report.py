@@ -12,7 +12,8 @@ Per-cloud diversity (``s2hgrasp.engine.evaluate``: D grasps drawn per scene, 8 b
 the means over clouds of the wrist spread (cm), the mean pairwise rotation angle (degrees),
 σ²_axis / σ²_angle within the cloud (×10⁻²) and the number of distinct grasps (2 cm / 30°,
 complete linkage), and the share of clouds with at least 3 distinct grasps. NaN ("–") when
-the run drew fewer than 2 grasps per cloud.
+the run drew fewer than 2 grasps per cloud. The GT column measures each scene's stored pool of
+table-clear grasps (all of them; "grasps per cloud" is its mean size).
 
 Table layout (the paper's Table 1): one row per metric, one column per method, "GT" first
 when the scenes carry annotations.
@@ -212,7 +213,7 @@ TABLE_ROWS: tuple[tuple[str, str, str, str, float], ...] = (
     ("Contact", "Ratio (%) ↑", "contact_ratio_percent", "{:.2f}", 1.0),
     ("Diversity (σ²)", "Axis (10⁻²) ↑", "diversity_axis_var", "{:.2f}", 100.0),
     ("", "Angle (10⁻²) ↑", "diversity_angle_var", "{:.2f}", 100.0),
-    ("Per-cloud diversity", "Grasps drawn per cloud", "cloud_samples", "{:.0f}", 1.0),
+    ("Per-cloud diversity", "Grasps per cloud (GT: stored pool)", "cloud_samples", "{:.1f}", 1.0),
     ("", "Wrist spread (cm) ↑", "cloud_wrist_spread_cm", "{:.2f}", 1.0),
     ("", "Pairwise rotation (°) ↑", "cloud_rotation_deg", "{:.1f}", 1.0),
     ("", "In-cloud σ² axis (10⁻²) ↑", "cloud_axis_var", "{:.2f}", 100.0),

@@ -534,13 +534,66 @@ def test_per_cloud_diversity_measures_the_drawn_grasps(full_run, checkpoints, ha
     assert ours["cloud_wrist_spread_cm"] == pytest.approx(
         100 * np.mean([d.wrist_spread for d in firsts]), abs=1e-4
     )
-    # The annotations have one grasp per scene: no per-cloud numbers, "–" in the table.
-    assert summary[GT_METHOD]["num_clouds"] == 0 and summary[GT_METHOD]["cloud_distinct"] is None
-    row = next(
-        line for line in (out / "table.md").read_text().splitlines() if "Distinct grasps" in line
-    )
-    assert row.split("|")[3].strip() == "–"
     assert any(key == "cloud_distinct3_percent" for _, _, key, _, _ in TABLE_ROWS)
+    # GT: each scene's whole stored pool of table-clear grasps, read here from the store.
+    store = scenes.dataset.store
+    gt = [r for r in read_records_csv(out / "grasps.csv") if r.method == GT_METHOD]
+    pools = []
+    for r in gt:
+        off = store.hand_all_offsets
+        pool = torch.as_tensor(store.hand_all[off[r.sample_index] : off[r.sample_index + 1]])
+        assert torch.equal(pool[0], torch.as_tensor(r.hand))  # the annotation comes first
+        if len(pool) < 2:
+            assert r.cloud_samples is None
+            continue
+        wrist = hand.forward_vector(pool.float()).joints[:, 0].double().numpy()
+        p = pool.double().numpy()
+        d = cloud_diversity(wrist=wrist, global_orient=p[:, GLOBAL_ORIENT], hand_pose=p[:, 10:55])
+        assert r.cloud_samples == len(pool) and r.cloud_distinct == d.distinct
+        assert r.cloud_wrist_spread_cm == pytest.approx(100 * d.wrist_spread, abs=1e-4)
+        pools.append(len(pool))
+    if pools:
+        assert summary[GT_METHOD]["cloud_samples"] == pytest.approx(np.mean(pools))
+    else:  # every view of this tiny set keeps one table-clear grasp: no GT per-cloud numbers
+        assert summary[GT_METHOD]["num_clouds"] == 0
+        assert summary[GT_METHOD]["cloud_distinct"] is None
+
+
+def test_gt_per_cloud_diversity_is_the_stored_pools(tiny_root, hand):
+    """A pool of the annotation and three copies: moved 10 cm along x, 10 cm along y, and turned
+    90° about its wrist (R acts about the wrist, T unchanged): four distinct grasps, wrists
+    at 0, 0.1 x, 0.1 y, 0 (relative)."""
+    from scipy.spatial.transform import Rotation
+
+    from s2hgrasp.engine.evaluate import evaluate_annotations
+
+    scenes = DatasetScenes(root=tiny_root, split="view", max_scenes=2)
+    real = scenes.scene
+
+    def with_pool(i):
+        s = real(i)
+        pool = np.repeat(s.hand[None], 4, axis=0).astype(np.float32)
+        pool[1, 58] += 0.1
+        pool[2, 59] += 0.1
+        turn = Rotation.from_euler("z", 90, degrees=True) * Rotation.from_rotvec(s.hand[55:58])
+        pool[3, 55:58] = turn.as_rotvec()
+        return dataclasses.replace(s, hand_pool=pool)
+
+    scenes.scene = with_pool
+    options = dataclasses.replace(OPTIONS, metrics=("contact",))
+    records = evaluate_annotations(scene_set=scenes, hand=hand, options=options)
+    assert len(records) == 2
+    wrists = np.array([[0, 0, 0], [0.1, 0, 0], [0, 0.1, 0], [0, 0, 0]])
+    for r in records:
+        assert r.cloud_samples == 4 and r.cloud_distinct == 4
+        assert r.cloud_wrist_spread_cm == pytest.approx(
+            100 * np.sqrt(wrists.var(axis=0).sum()), abs=1e-3
+        )
+        # Pairs: (0,3) and (1,2)... only pairs with the turned copy differ in angle: 3 of 6.
+        assert r.cloud_rotation_deg == pytest.approx(90 * 3 / 6, abs=1e-3)
+    off = dataclasses.replace(options, diversity_samples=0)
+    assert all(r.cloud_samples is None for r in evaluate_annotations(
+        scene_set=scenes, hand=hand, options=off))  # fmt: skip
 
 
 def test_without_diversity_samples_sampling_is_as_before(checkpoints, tiny_root):
