@@ -22,6 +22,7 @@ the same when their wrists are within 2 cm AND their orientations within 30° (c
 so every two members of a cluster meet both thresholds; ``SAME_WRIST``, ``SAME_ANGLE``). The
 numbers go into the record of the scene's grasp 0 (``cloud_*`` fields, cm / degrees); the
 report averages them over clouds and gives the share of clouds with at least 3 distinct grasps.
+The GT column measures each scene's stored pool of table-clear grasps instead (all of them).
 D < 2 (or 1): no per-cloud diversity (the fields stay empty, the table prints "–"). Since the
 K scored grasps are the first of max(K, D) draws, the random stream differs from a run with
 D ≤ K: the scored grasps are other draws from the same distribution, not the same grasps.
@@ -82,11 +83,11 @@ class EvalOptions:
     """How grasps are generated and scored.
 
     samples: K grasps per scene scored with the physics metrics; diversity_samples: D, grasps
-    per scene drawn for the per-cloud diversity (module docstring; < 2: none); sampling: solver,
-    steps / η of diffusion models (None: the
-    model's defaults) and physics guidance (default "none": the generators as trained; a
-    method may override the mode, see :func:`split_method_spec`); batch_size: scenes per
-    sampling batch (also the sharding unit);
+    per scene drawn for the per-cloud diversity (module docstring; < 2: none); each scene gets
+    max(K, D) draws in one sampling call. sampling: solver, steps / η of diffusion models
+    (None: the model's defaults) and physics guidance (default "none": the generators as
+    trained; a method may override the mode, see :func:`split_method_spec`); batch_size:
+    scenes per sampling batch (also the sharding unit);
     seed: base seed of the sampling generators; metrics: ``METRIC_NAMES`` entries or "all";
     workers: scoring processes; shard: (K, N) of ``--shard K/N``; device: "auto", "cpu",
     "cuda" or "cuda:N" (sampling runs there; scoring is on the CPU).
