@@ -16,8 +16,9 @@ Neighbour searches rank by ``|p|² − 2 q·p``, formed by one ``bmm`` of ``[q, 
 rows so that each (rows, N) block of distances stays in cache; k = 1 uses ``min`` (first index
 on ties), not ``topk``. On the training step of ``configs/small_cpu.yaml`` these searches
 (penetration, contact map, completion mask, Chamfer, ball query) were most of the time.
-``reference_search()`` switches back to the former whole-matrix code path (one (B, S, N)
-distance matrix, ``topk`` / ``argmin``), kept for tests and for the before/after benchmark.
+``reference_search()`` switches back to the former code paths (one whole (B, S, N) distance
+matrix, then ``topk`` / ``argmin``; the former FPS loop), kept for tests and for the
+before/after benchmark.
 
 Ball-query semantics differ slightly from the CUDA op of PointNet++: it returns the k *nearest*
 points within the radius (nearest first), not the first k in index order; slots with no point
@@ -126,8 +127,9 @@ _use_reference = False
 def reference_search() -> Iterator[None]:
     """Within the block, ``knn_points``, ``ball_query`` and ``chamfer_distance`` search with the
     former code path: the whole (B, S, N) matrix of ``_rank_distance`` / ``square_distance``,
-    then ``topk`` or ``argmin``. For the tests and the before/after benchmark; results are the
-    same up to the order of exactly tied neighbours."""
+    then ``topk`` or ``argmin``; ``farthest_point_sample`` runs its former loop. For the tests
+    and the before/after benchmark; results are the same up to the order of exactly tied
+    neighbours (FPS: identical)."""
     global _use_reference
     before = _use_reference
     _use_reference = True
@@ -144,6 +146,15 @@ def _row_block(points: torch.Tensor, B: int, N: int, S: int) -> int:
     return max(1, min(S, _BLOCK_ENTRIES // max(B * N, 1)))
 
 
+def _topk_padding(points: torch.Tensor, k: int, N: int) -> int:
+    """Columns to append so that the CPU ``topk`` of k among N takes its partial-sort path
+    (used when 64 k <= columns; about twice as fast as the selection it uses otherwise), when
+    that costs at most a quarter more columns: 2000 -> 2048 for the ball query's k = 32."""
+    if points.device.type != "cpu" or k == 1 or 64 * k <= N or 64 * k > 1.25 * N:
+        return 0
+    return 64 * k - N
+
+
 def _nearest(
     query: torch.Tensor, points: torch.Tensor, k: int
 ) -> tuple[torch.Tensor, torch.Tensor]:
@@ -157,8 +168,13 @@ def _nearest(
     N = points.shape[1]
     q_aug = torch.cat([query, torch.ones_like(query[..., :1])], dim=-1)  # (B, S, D+1)
     p_aug = torch.cat([-2 * points, (points * points).sum(-1, keepdim=True)], dim=-1)
-    p_aug = p_aug.transpose(1, 2).contiguous()  # (B, D+1, N)
-    R = _row_block(points, B, N, S)
+    pad = _topk_padding(points, k, N)
+    if pad:  # columns [0, +inf]: distance +inf, never among the k <= N nearest
+        inf_col = torch.zeros_like(p_aug[:, :1]).expand(B, pad, p_aug.shape[-1]).clone()
+        inf_col[..., -1] = float("inf")
+        p_aug = torch.cat([p_aug, inf_col], dim=1)
+    p_aug = p_aug.transpose(1, 2).contiguous()  # (B, D+1, N + pad)
+    R = _row_block(points, B, N + pad, S)
     values = query.new_empty(B, S, k)
     idx = torch.empty(B, S, k, dtype=torch.long, device=query.device)
     for s in range(0, S, R):
@@ -288,6 +304,8 @@ def farthest_point_sample(
     B, N, _ = points.shape
     if not 1 <= num_samples <= N:
         raise ValueError(f"num_samples must be in [1, {N}], got {num_samples}")
+    if _use_reference:
+        return _former_fps(points, num_samples, start_idx)
     with torch.no_grad():
         pts = points.detach()
         pts_t = pts.transpose(1, 2).contiguous()  # (B, D, N): contiguous rows per coordinate
@@ -297,6 +315,35 @@ def farthest_point_sample(
         else:
             if start_idx.shape != (B,):
                 raise ValueError(f"start_idx must be ({B},), got {tuple(start_idx.shape)}")
+            far = start_idx.to(device=pts.device, dtype=torch.long)
+        min_d = torch.full((B, N), float("inf"), dtype=pts.dtype, device=pts.device)
+        D = pts_t.shape[1]
+        diff = torch.empty_like(pts_t)  # (B, D, N), reused by every iteration
+        d = torch.empty_like(min_d)
+        for i in range(num_samples):
+            idx[:, i] = far
+            centre = torch.gather(pts_t, 2, far.view(B, 1, 1).expand(B, D, 1))  # (B, D, 1)
+            torch.sub(pts_t, centre, out=diff).square_()
+            torch.sum(diff, dim=1, out=d)  # (B, N), the same sums as (pts_t − c)².sum(1)
+            torch.minimum(min_d, d, out=min_d)
+            # max(dim) returns the first maximal index like argmax, and is faster on the CPU.
+            far = min_d.max(dim=-1).indices
+    return idx
+
+
+def _former_fps(
+    points: torch.Tensor, num_samples: int, start_idx: torch.Tensor | None
+) -> torch.Tensor:
+    """The former loop of ``farthest_point_sample`` (advanced indexing, ``argmax``, new
+    tensors every iteration), for ``reference_search``; the same indices."""
+    B, N, _ = points.shape
+    with torch.no_grad():
+        pts = points.detach()
+        pts_t = pts.transpose(1, 2).contiguous()
+        idx = torch.empty(B, num_samples, dtype=torch.long, device=pts.device)
+        if start_idx is None:
+            far = torch.zeros(B, dtype=torch.long, device=pts.device)
+        else:
             far = start_idx.to(device=pts.device, dtype=torch.long)
         min_d = torch.full((B, N), float("inf"), dtype=pts.dtype, device=pts.device)
         batch = torch.arange(B, device=pts.device)

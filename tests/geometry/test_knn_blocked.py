@@ -56,6 +56,20 @@ def test_ball_query_equals_the_whole_matrix_path(small_blocks):
         torch.testing.assert_close(got, ref, rtol=0, atol=0)
 
 
+@pytest.mark.parametrize("k", [2, 7])
+def test_topk_padding_changes_nothing(small_blocks, k):
+    # 64 k = 448 for k = 7: N = 400 gets 48 +inf columns (the partial-sort path of topk).
+    q, p = _clouds(3, 31, 400, seed=8)
+    assert knn._topk_padding(p, k, 400) == (48 if k == 7 else 0)
+    got = knn.knn_points(q, p, k)
+    d = ((q[:, :, None] - p[:, None]) ** 2).sum(-1)
+    expected = d.sort(dim=-1).indices[..., :k]
+    torch.testing.assert_close(got.idx, expected, rtol=0, atol=0)
+    with knn.reference_search():
+        torch.testing.assert_close(knn.knn_points(q, p, k).idx, got.idx, rtol=0, atol=0)
+    assert (got.idx < 400).all()
+
+
 @pytest.mark.parametrize("masked", [False, True])
 def test_chamfer_equals_the_whole_matrix_path(small_blocks, masked):
     x, y = _clouds(3, 41, 57, seed=4)
