@@ -1,5 +1,10 @@
 """Model benchmark (``scripts/bench_model.py``): encoder, training step and sampling speed.
 
+The training rows (:func:`training_rows`) time full optimizer steps of a training config's
+network side by side: "before" runs the former neighbour searches and FPS loop
+(``s2hgrasp.geometry.knn.reference_search``) without a weight average, "after" the current
+code with the EMA update of ``run.ema_decay``, alternating so that both see the same load.
+
 Also holds, for comparison only, a re-implementation of the common pure-PyTorch PointNet++ SSG
 stack in the style of yanx27/Pointnet_Pointnet2_pytorch (our code, same algorithms): FPS with
 masked assignment on (B, N) distances, a ball query that marks out-of-radius indices with N and
@@ -11,6 +16,8 @@ from our ops (``s2hgrasp.models.pointnet2``) and against our scene encoder.
 
 from __future__ import annotations
 
+import contextlib
+import copy
 import dataclasses
 import time
 from collections.abc import Callable
@@ -19,13 +26,21 @@ import torch
 from torch import nn
 
 from s2hgrasp.diffusion.solvers import make_sampler
+from s2hgrasp.geometry import knn
 from s2hgrasp.hand.params import HAND_DIM
 from s2hgrasp.models.pointnet2 import SetAbstraction, mlp_layers
 from s2hgrasp.models.s2hgrasp_net import S2HGraspConfig, S2HGraspNet
 from s2hgrasp.models.scene_encoder import SceneEncoder, SceneEncoderConfig
 from s2hgrasp.models.synthetic import make_synthetic_batch
 
-__all__ = ["BenchRow", "format_table", "run_benchmark", "sampling_rows"]
+__all__ = [
+    "BenchRow",
+    "format_table",
+    "run_benchmark",
+    "sampling_rows",
+    "training_rows",
+    "profile_training_step",
+]
 
 # -- the reference (yanx27-style) ops --------------------------------------------------------
 
@@ -224,12 +239,17 @@ def run_benchmark(
     sample_grasps: tuple[int, ...] = (1, 16),
     parts: tuple[str, ...] = ("encoders", "train", "sample", "solvers"),
     report: Callable[[BenchRow], None] | None = None,
+    train_model: S2HGraspConfig | None = None,
+    train_batch_size: int = 16,
+    ema_decay: float = 0.999,
 ) -> list[BenchRow]:
-    """Time the encoders (fwd+bwd), a full training step and DDIM sampling on ``device``.
+    """Time the encoders (fwd+bwd), full training steps and DDIM sampling on ``device``.
 
-    parts: which of "encoders", "train", "sample", "solvers" (``sampling_rows``: the denoiser
-    step before / after the shared scene memory, DDIM 50 vs DPM-Solver++ 10 for 16 grasps) to
-    run; report: called with each row as soon as it is measured (progress on slow machines).
+    parts: which of "encoders", "train" (``training_rows`` of ``train_model``, default
+    ``S2HGraspConfig()``, at ``train_batch_size``), "sample", "solvers" (``sampling_rows``: the
+    denoiser step before / after the shared scene memory, DDIM 50 vs DPM-Solver++ 10 for 16
+    grasps) to run; report: called with each row as soon as it is measured (progress on slow
+    machines).
     """
     torch.manual_seed(0)
     dev = str(device)
@@ -256,20 +276,19 @@ def run_benchmark(
         s = _time(_fwd_bwd(net, pts), device, repeats)
         add(BenchRow(name, dev, s, batch_size / s, unit))
 
-    model = S2HGraspNet(S2HGraspConfig(), hand.to(device)).to(device)
     if "train" in parts:
-        opt = torch.optim.Adam(model.parameters(), lr=1e-4)
+        for row in training_rows(
+            model_cfg=train_model if train_model is not None else S2HGraspConfig(),
+            hand=hand,
+            device=device,
+            batch_size=train_batch_size,
+            num_points=num_points,
+            repeats=repeats,
+            ema_decay=ema_decay,
+        ):
+            add(row)
 
-        def train_step() -> None:
-            losses = model(batch)
-            opt.zero_grad(set_to_none=True)
-            losses.total.backward()
-            opt.step()
-
-        s = _time(train_step, device, repeats)
-        name = "full training step (fwd+bwd+Adam)"
-        add(BenchRow(name, dev, s, batch_size / s, f"samples/s (B={batch_size})"))
-
+    model = S2HGraspNet(S2HGraspConfig(), hand.to(device)).to(device)
     model.eval()
     one = batch["points"][:1]
     for k in sample_grasps if "sample" in parts else ():
@@ -285,6 +304,134 @@ def run_benchmark(
         for row in sampling_rows(model=model, points=one, repeats=repeats):
             add(row)
     return rows
+
+
+def _train_step_fn(
+    model: S2HGraspNet,
+    batch: dict[str, torch.Tensor],
+    *,
+    before: bool,
+    ema_decay: float,
+) -> Callable[[], None]:
+    """One optimizer step as ``engine.train.fit`` takes it (forward, backward, Adam, and in
+    the "after" path the weight-average update); "before" under the former search code."""
+    from s2hgrasp.engine.train import build_ema
+
+    opt = torch.optim.Adam(model.parameters(), lr=1e-4)
+    ema = build_ema(model, ema_decay) if ema_decay > 0 and not before else None
+
+    def step() -> None:
+        with knn.reference_search() if before else contextlib.nullcontext():
+            losses = model(batch)
+            opt.zero_grad(set_to_none=True)
+            losses.total.backward()
+            opt.step()
+            if ema is not None:
+                ema.update_parameters(model)
+
+    return step
+
+
+def _train_setup(
+    model_cfg: S2HGraspConfig,
+    hand: nn.Module,
+    batch_size: int,
+    num_points: int,
+    num_full: int,
+    device: torch.device,
+) -> tuple[S2HGraspNet, S2HGraspNet, dict[str, torch.Tensor]]:
+    torch.manual_seed(0)
+    model = S2HGraspNet(model_cfg, hand.to(device)).to(device).train()
+    batch = make_synthetic_batch(
+        batch_size=batch_size,
+        num_points=num_points,
+        num_full=num_full,
+        num_categories=model_cfg.num_categories,
+        device=device,
+    )
+    return model, copy.deepcopy(model), batch
+
+
+def training_rows(
+    *,
+    model_cfg: S2HGraspConfig,
+    hand: nn.Module,
+    device: torch.device,
+    batch_size: int = 16,
+    num_points: int = 2000,
+    num_full: int = 2048,
+    repeats: int = 3,
+    ema_decay: float = 0.999,
+) -> list[BenchRow]:
+    """Full optimizer steps of ``model_cfg`` before / after (module docstring), on synthetic
+    batches of ``batch_size`` clouds of ``num_points`` points and ``num_full`` complete-object
+    points (the built datasets store 2048). Both paths start from the same weights; their
+    steps alternate (one warm-up each, then ``repeats`` rounds) and each row reports the best
+    wall and process CPU seconds. Rate: samples per second (wall)."""
+    model_b, model_a, batch = _train_setup(
+        model_cfg, hand, batch_size, num_points, num_full, device
+    )
+    paths = {
+        "before": _train_step_fn(model_b, batch, before=True, ema_decay=ema_decay),
+        "after": _train_step_fn(model_a, batch, before=False, ema_decay=ema_decay),
+    }
+    walls: dict[str, list[float]] = {k: [] for k in paths}
+    cpus: dict[str, list[float]] = {k: [] for k in paths}
+    for fn in paths.values():
+        fn()
+    _sync(device)
+    for _ in range(repeats):
+        for name, fn in paths.items():
+            t0, c0 = time.perf_counter(), time.process_time()
+            fn()
+            _sync(device)
+            walls[name].append(time.perf_counter() - t0)
+            cpus[name].append(time.process_time() - c0)
+    ema = f", EMA {ema_decay:g}" if ema_decay > 0 else ""
+    label = {
+        "before": "whole-matrix searches, former FPS, no EMA",
+        "after": f"blocked searches, new FPS{ema}",
+    }
+    return [
+        BenchRow(
+            f"train step (fwd+bwd+Adam), {name}: {label[name]}",
+            str(device),
+            min(walls[name]),
+            batch_size / min(walls[name]),
+            f"samples/s (B={batch_size})",
+            min(cpus[name]),
+        )
+        for name in paths
+    ]
+
+
+def profile_training_step(
+    *,
+    model_cfg: S2HGraspConfig,
+    hand: nn.Module,
+    device: torch.device,
+    batch_size: int = 16,
+    num_points: int = 2000,
+    num_full: int = 2048,
+    ema_decay: float = 0.999,
+    top: int = 12,
+) -> str:
+    """The ``top`` operators by self CPU time of one training step, before and after
+    (``torch.profiler``; one warm-up step each), as text."""
+    from torch.profiler import ProfilerActivity, profile
+
+    model_b, model_a, batch = _train_setup(
+        model_cfg, hand, batch_size, num_points, num_full, device
+    )
+    out = []
+    for name, model in (("before", model_b), ("after", model_a)):
+        fn = _train_step_fn(model, batch, before=name == "before", ema_decay=ema_decay)
+        fn()
+        with profile(activities=[ProfilerActivity.CPU]) as prof:
+            fn()
+        table = prof.key_averages().table(sort_by="self_cpu_time_total", row_limit=top)
+        out.append(f"-- profile of one training step, {name} --\n{table}")
+    return "\n".join(out)
 
 
 def sampling_rows(
