@@ -27,16 +27,17 @@ def test_training_rows_run_both_paths(monkeypatch, stand_in_hand, make_small_con
     import s2hgrasp.models.pointnet2 as pointnet2
 
     monkeypatch.setattr(pointnet2, "farthest_point_sample", counting_current)
-    rows = training_rows(
-        model_cfg=make_small_config(),
-        hand=stand_in_hand,
-        device=torch.device("cpu"),
-        batch_size=2,
-        num_points=128,
-        num_full=64,
-        repeats=1,
-        ema_decay=0.9,
-    )
+    with torch.random.fork_rng():  # the benchmark seeds torch; later tests keep their draws
+        rows = training_rows(
+            model_cfg=make_small_config(),
+            hand=stand_in_hand,
+            device=torch.device("cpu"),
+            batch_size=2,
+            num_points=128,
+            num_full=64,
+            repeats=1,
+            ema_decay=0.9,
+        )
     assert [r.name.split(":")[0] for r in rows] == [
         "train step (fwd+bwd+Adam), before",
         "train step (fwd+bwd+Adam), after",
