@@ -11,19 +11,22 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def test_dry_run_eval_command_carries_eta_diversity_and_repulsion():
-    out = subprocess.run(
-        [sys.executable, str(ROOT / "scripts" / "run_benchmark.py"), "--split", "view",
-         "--dry-run", "--eta", "0.5", "--diversity-samples", "4", "--repulsion", "1.5"],
-        capture_output=True, text=True, timeout=120, check=True,
-    ).stdout  # fmt: skip
-    line = next(s for s in out.splitlines() if "scripts/eval.py" in s)
-    argv = shlex.split(line)
-    argv = argv[argv.index("scripts/eval.py") + 1 :]
-    spec = importlib.util.spec_from_file_location("eval_script", ROOT / "scripts" / "eval.py")
+def _script(name: str):
+    spec = importlib.util.spec_from_file_location(f"{name}_script", ROOT / "scripts" / f"{name}.py")
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
-    args = module._parser().parse_args(argv)
+    return module
+
+
+def test_dry_run_eval_command_carries_eta_diversity_and_repulsion(capsys, monkeypatch):
+    monkeypatch.chdir(ROOT)  # run_benchmark.py changes into the repository; restored after
+    argv = ["--split", "view", "--dry-run", "--eta", "0.5", "--diversity-samples", "4",
+            "--repulsion", "1.5"]  # fmt: skip
+    assert _script("run_benchmark").main(argv) == 0
+    line = next(s for s in capsys.readouterr().out.splitlines() if "scripts/eval.py" in s)
+    argv = shlex.split(line)
+    argv = argv[argv.index("scripts/eval.py") + 1 :]
+    args = _script("eval")._parser().parse_args(argv)
     assert (args.eta, args.diversity_samples, args.repulsion) == (0.5, 4, 1.5)
     assert args.split == "view" and args.checkpoint
 

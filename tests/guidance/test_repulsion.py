@@ -83,7 +83,7 @@ def test_scenes_do_not_interact_and_one_grasp_has_no_repulsion():
     assert torch.equal(one, torch.zeros(3, 1))
 
 
-def _problem(hand, *, B: int, repulsion: float) -> guided.GuidanceProblem:
+def _problem(hand, *, B: int, repulsion: float, vertex_ids=None) -> guided.GuidanceProblem:
     """Only the repulsion: an object far from the hands, every other weight 0."""
     weights = EnergyWeights(penetration=0.0, surface_pull=0.0, table=0.0, joint_limits=0.0,
                             self_penetration=0.0, repulsion=repulsion)  # fmt: skip
@@ -97,7 +97,7 @@ def _problem(hand, *, B: int, repulsion: float) -> guided.GuidanceProblem:
         active=torch.ones(B, dtype=torch.bool),
         hand=hand,
         weights=weights,
-        vertex_ids=None,
+        vertex_ids=vertex_ids,
     )
 
 
@@ -132,14 +132,17 @@ def test_refinement_spreads_near_copies_and_weight_zero_leaves_them(hand):
     off = torch.tensor([[[0.0, 0.0, 0.0], [0.003, 0.0, 0.0], [0.0, 0.003, 0.0]]])
     H = _hands(1, 3, off)
     H[..., GLOBAL_ORIENT] = torch.tensor([0.1, 0.0, 0.0])
-    cfg = GuidanceConfig(mode="refined", refine_steps=20, refine_lr=0.02, prior_weight=0.0,
+    cfg = GuidanceConfig(mode="refined", refine_steps=10, refine_lr=0.04, prior_weight=0.0,
                          clamp_joint_limits=False)  # fmt: skip
+    ids = torch.arange(0, 1500, 100)  # the other terms are weighted 0: few vertices suffice
     before = torch.cdist(H[0, :, TRANSL], H[0, :, TRANSL])
-    pushed = guided.refine(H, problem=_problem(hand, B=1, repulsion=1.0), config=cfg).hand
+    problem = _problem(hand, B=1, repulsion=1.0, vertex_ids=ids)
+    pushed = guided.refine(H, problem=problem, config=cfg).hand
     after = torch.cdist(pushed[0, :, TRANSL], pushed[0, :, TRANSL])
     i, j = torch.triu_indices(3, 3, 1)
     assert bool((after[i, j] > before[i, j] + 0.01).all())  # every pair ends > 1 cm farther
-    still = guided.refine(H, problem=_problem(hand, B=1, repulsion=0.0), config=cfg).hand
+    still = guided.refine(H, problem=_problem(hand, B=1, repulsion=0.0, vertex_ids=ids),
+                          config=cfg).hand  # fmt: skip
     assert torch.equal(still, H)
 
 
