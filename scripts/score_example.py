@@ -1,17 +1,22 @@
 """Score sampled grasps on the example capture against its true mesh, per guidance mode.
 
     python scripts/score_example.py [--checkpoint CKPT] [--num 16] [--modes none,guided,refined]
-        [--procedural 0] [--seed 0] [--threads 2] [key=value ...]
+        [--procedural 0] [--real 0] [--sim] [--seed 0] [--threads 2] [key=value ...]
 
 The example capture (``data/examples/duck_on_table.ply``) is pybullet's duck ray-cast by
 ``s2hgrasp.capture.example``; its mesh and camera are rebuilt here from the same code and
 defaults, so the true object is known. ``--procedural N`` adds N procedural objects (seeds far
-from any dataset's) rendered by the same camera and sensor model, upright on the table. Each
+from any dataset's) rendered by the same camera and sensor model, upright on the table.
+``--real N`` adds the first N of :data:`REAL_MESHES`: meshes shipped with pybullet (a scan of
+the Stanford bunny, a teddy bear, a football, a cube and CAD objects of pybullet's random set),
+none of which the project trains on, scaled to a hand-held size and put in their most likely
+resting pose on the table (trimesh's stable poses), as a user's objects would stand. Each
 scene goes through ``scripts/sample.py``'s own path (``prepare_scene``, then
 ``generate_grasps`` with the capture's labels and RANSAC plane) and its grasps are scored with
 ``s2hgrasp.metrics`` against the true mesh: penetration depth (cm), GraspTTA penetration volume
-(cm³), table penetration, contact (a vertex within 5 mm), and fingertips within 5 mm (distal
-phalanx zones). ``key=value`` overrides reach ``SamplingConfig`` (``guidance.scale=0.03``);
+(cm³), table penetration, contact (a vertex within 5 mm), fingertips within 5 mm (distal
+phalanx zones) and, with ``--sim``, the simulation displacement (cm; gravity along −table
+normal, as ``scripts/eval.py``). ``key=value`` overrides reach ``SamplingConfig`` (``guidance.scale=0.03``);
 use them to tune guidance on these scenes, never on a benchmark test split.
 """
 
@@ -28,6 +33,40 @@ import numpy as np
 
 PROCEDURAL = ("box", "can", "mug", "bottle", "apple", "cup", "mouse", "banana")
 PROCEDURAL_SEED = 90_001  # far from the dataset builder's object seeds
+# (file in pybullet_data, longest side in metres) — watertight after merging vertices.
+REAL_MESHES = (
+    ("bunny.obj", 0.12),
+    ("teddy2_VHACD_CHs.obj", 0.14),
+    ("soccerball.obj", 0.08),
+    ("cube.obj", 0.06),
+    ("random_urdfs/000/000.obj", 0.10),
+    ("random_urdfs/003/003.obj", 0.10),
+    ("random_urdfs/010/010.obj", 0.10),
+    ("random_urdfs/021/021.obj", 0.10),
+    ("random_urdfs/042/042.obj", 0.10),
+)
+
+
+def _real_mesh(name: str, size: float) -> tuple[np.ndarray, np.ndarray]:
+    """A pybullet_data mesh scaled to ``size`` (longest side) in its most likely resting pose on
+    z = 0: (vertices (V, 3) metres, faces (F, 3))."""
+    import os
+
+    import pybullet_data
+    import trimesh
+
+    raw = trimesh.load(os.path.join(pybullet_data.getDataPath(), name), force="mesh")
+    mesh = trimesh.Trimesh(raw.vertices, raw.faces, process=True)
+    mesh.merge_vertices(merge_tex=True, merge_norm=True)
+    mesh.apply_scale(size / float(mesh.extents.max()))
+    if not mesh.is_watertight:
+        raise RuntimeError(f"{name}: not watertight after merging vertices")
+    poses, prob = trimesh.poses.compute_stable_poses(mesh)
+    if len(poses) and float(np.max(prob)) > 0:
+        mesh.apply_transform(poses[int(np.argmax(prob))])
+    v = np.asarray(mesh.vertices, dtype=np.float64)
+    v = v - np.array([v[:, 0].mean(), v[:, 1].mean(), v[:, 2].min()])
+    return v, np.asarray(mesh.faces)
 
 
 def _render(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -60,8 +99,10 @@ def _render(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.nda
     return depth_to_points(depth=depth_m, intrinsics=intr), extrinsic
 
 
-def _scenes(procedural: int) -> list[tuple[str, np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
-    """(name, cloud, mesh vertices (world), faces, extrinsic) of the duck and N objects."""
+def _scenes(
+    procedural: int, real: int = 0
+) -> list[tuple[str, np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
+    """(name, cloud, mesh vertices (world), faces, extrinsic) of the duck and the objects."""
     from s2hgrasp.capture.example import duck_mesh
     from s2hgrasp.capture.io import read_capture
     from s2hgrasp.objects import make_object
@@ -78,6 +119,11 @@ def _scenes(procedural: int) -> list[tuple[str, np.ndarray, np.ndarray, np.ndarr
         v = v - np.array([0.0, 0.0, v[:, 2].min()])
         cloud, extrinsic = _render(v, np.asarray(obj.faces))
         out.append((obj.object_id, cloud, v, np.asarray(obj.faces), extrinsic))
+    for name, size in REAL_MESHES[:real]:
+        v, f = _real_mesh(name, size)
+        cloud, extrinsic = _render(v, f)
+        label = name.rsplit("/", 1)[-1].split(".")[0].split("_")[0][:14]
+        out.append((label, cloud, v, f, extrinsic))
     return out
 
 
@@ -94,10 +140,16 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--num", type=int, default=16, help="grasps per scene")
     p.add_argument("--modes", default="none,guided,refined", help="guidance modes to compare")
     p.add_argument("--procedural", type=int, default=0, help="procedural objects to add")
+    p.add_argument(
+        "--real", type=int, default=0, help=f"pybullet meshes to add (0-{len(REAL_MESHES)})"
+    )
+    p.add_argument("--sim", action="store_true", help="also score the simulation displacement")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--threads", type=int, default=2, help="torch threads (timing)")
     p.add_argument("overrides", nargs="*", help="key=value overrides of SamplingConfig")
     args = p.parse_args(argv)
+    if not 0 <= args.real <= len(REAL_MESHES):
+        p.error(f"--real must be between 0 and {len(REAL_MESHES)}")
     import dataclasses
 
     import torch
@@ -117,14 +169,18 @@ def main(argv: list[str] | None = None) -> int:
     tips = _tip_labels(model.hand)
     faces = model.hand.faces.cpu().numpy()
     scenes = []
-    for name, cloud, v, f, extrinsic in _scenes(args.procedural):
+    for name, cloud, v, f, extrinsic in _scenes(args.procedural, args.real):
         scene = prepare_scene(cloud, units="m", config=PreprocessConfig())
         mesh = SimpleNamespace(vertices=v, faces=f)
         scenes.append((name, scene, mesh, extrinsic, table_plane_in_camera(extrinsic)))
     header = (
         f"{'mode':8s} {'scene':14s} {'wall s':>7s} {'depth cm':>8s} {'vol cm3':>8s} "
         f"{'table ok%':>9s} {'contact%':>8s} {'3tips%':>7s} {'dist mm':>8s} {'clear mm':>8s}"
+        f" {'disp cm':>7s}"
     )
+    metric_names = ("penetration_depth", "penetration_volume", "contact", "table_penetration")
+    if args.sim:
+        metric_names += ("displacement",)
     print(header)
     for mode in args.modes.split(","):
         config = dataclasses.replace(
@@ -150,7 +206,8 @@ def main(argv: list[str] | None = None) -> int:
                 plane=plane,
                 vertex_finger=tips,
                 object_poses=np.stack([extrinsic] * len(g.hand)),
-                metrics=("penetration_depth", "penetration_volume", "contact", "table_penetration"),
+                gravity=-np.asarray(plane[:3], dtype=np.float64),
+                metrics=metric_names,
                 workers=0,
                 progress=False,
             )
@@ -168,18 +225,19 @@ def main(argv: list[str] | None = None) -> int:
                 100 * np.mean([x.fingers_in_contact >= 3 for x in m]),
                 1000 * np.mean(dist),
                 1000 * np.mean(clear),
+                np.mean([x.displacement_cm for x in m]) if args.sim else float("nan"),
             )
             rows.append(row)
             print(
                 f"{mode:8s} {name:14s} {row[0]:7.2f} {row[1]:8.3f} {row[2]:8.3f} {row[3]:9.1f} "
-                f"{row[4]:8.1f} {row[5]:7.1f} {row[6]:8.2f} {row[7]:8.2f}",
+                f"{row[4]:8.1f} {row[5]:7.1f} {row[6]:8.2f} {row[7]:8.2f} {row[8]:7.2f}",
                 flush=True,
             )
         if len(rows) > 1:
             r = np.mean(rows, axis=0)
             print(
                 f"{mode:8s} {'mean':14s} {r[0]:7.2f} {r[1]:8.3f} {r[2]:8.3f} {r[3]:9.1f} "
-                f"{r[4]:8.1f} {r[5]:7.1f} {r[6]:8.2f} {r[7]:8.2f}",
+                f"{r[4]:8.1f} {r[5]:7.1f} {r[6]:8.2f} {r[7]:8.2f} {r[8]:7.2f}",
                 flush=True,
             )
     return 0

@@ -78,7 +78,10 @@ class GuidanceConfig:
     (built once per batch over the object's box; 16 costs an eighth of 32). object_height:
     without labels, points farther than this above the table plane are the object.
     min_object_points: fewer object points than this: that scene is not guided (a warning is
-    printed).
+    printed). inside: the inside test of the penetration term, "winding" (the object points'
+    winding number) or "nearest" (the nearest point's normal); see
+    :func:`s2hgrasp.guidance.energy.object_surface`. completion_offset: metres the completion
+    points are moved out along their normals (the same function).
     """
 
     mode: GuidanceMode = "refined"
@@ -96,6 +99,8 @@ class GuidanceConfig:
     grid_size: int = 16
     object_height: float = 0.005
     min_object_points: int = 32
+    inside: str = "nearest"
+    completion_offset: float = 0.0
 
     def validate(self) -> None:
         if self.mode not in GUIDANCE_MODES:
@@ -116,6 +121,10 @@ class GuidanceConfig:
                 "guidance weights.repulsion must be >= 0, repulsion_wrist > 0 and "
                 f"repulsion_angle in (0, π], got {w.repulsion}, {w.repulsion_wrist}, "
                 f"{w.repulsion_angle}"
+            )
+        if self.inside not in ("winding", "both", "nearest"):
+            raise ValueError(
+                f"guidance inside must be winding, both or nearest, got {self.inside!r}"
             )
         if self.surface_points < 16 or self.min_object_points < 3:
             raise ValueError("guidance surface_points must be >= 16 and min_object_points >= 3")

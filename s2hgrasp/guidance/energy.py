@@ -74,7 +74,9 @@ __all__ = [
     "EnergyTerms",
     "estimate_normals",
     "object_surface",
+    "point_areas",
     "signed_distance",
+    "winding_number",
     "penetration_energy",
     "surface_pull_energy",
     "table_energy",
@@ -97,6 +99,12 @@ FINGER_CHAINS: dict[str, tuple[int, ...]] = {
     "thumb": (13, 14, 15, 16),
 }
 PULL_ZONES: tuple[str, ...] = ("palm", "thumb_3", "index_3", "middle_3", "ring_3", "pinky_3")
+# A query is inside where the winding number exceeds this. ½ is the surface of a closed
+# sample; a single view ∪ a coarse completion is rarely closed, and on the measurement of
+# object_surface's docstring 0.4 found 92 % of inside vertices (½: 88 %) for 2.2 % of outside
+# ones read inside (½: 1.7 %).
+WINDING_INSIDE = 0.4
+INSIDE_RULES = ("winding", "both", "nearest")
 _BONE_STEPS = (0.0, 0.25, 0.5, 0.75)  # skeleton points per bone (plus the fingertip)
 
 
@@ -111,12 +119,20 @@ class ObjectSurface:
     sheet_offset: (B, M) float or None; nonzero at points of a thin wall: the signed offset
     along the point's normal of the wall's other face (:func:`sheet_offsets`). There the
     inside is the slab between the two faces, whatever the normal's sign.
+    areas: (B, M) float or None, m²: the surface area each point stands for; None: the
+    nearest point's normal alone decides what is inside (``_Nearest.depth``). inside_rule, with
+    areas: "winding", inside where the point set's generalized winding number
+    (:func:`winding_number`) exceeds ``WINDING_INSIDE``, at the depth of the distance to the
+    nearest point; "both", inside where the winding number says so and the nearest point's
+    normal faces away, at the point-to-plane depth.
     """
 
     points: Tensor
     normals: Tensor
     grid: PointGrid | None = None
     sheet_offset: Tensor | None = None
+    areas: Tensor | None = None
+    inside_rule: str = "winding"
 
     def __post_init__(self) -> None:
         if self.points.ndim != 3 or self.points.shape[-1] != 3:
@@ -124,6 +140,14 @@ class ObjectSurface:
         if self.normals.shape != self.points.shape:
             raise ValueError(
                 f"normals {tuple(self.normals.shape)} must match points {tuple(self.points.shape)}"
+            )
+        if self.inside_rule not in INSIDE_RULES:
+            raise ValueError(
+                f"inside must be one of {', '.join(INSIDE_RULES)}, got {self.inside_rule!r}"
+            )
+        if self.areas is not None and self.areas.shape != self.points.shape[:2]:
+            raise ValueError(
+                f"areas {tuple(self.areas.shape)} must be {tuple(self.points.shape[:2])}"
             )
 
 
@@ -325,6 +349,8 @@ def object_surface(
     observed: Tensor | None = None,
     viewpoint: Tensor | None = None,
     max_wall: float | None = None,
+    inside: str = "nearest",
+    completion_offset: float = 0.0,
 ) -> ObjectSurface:
     """The :class:`ObjectSurface` of object points.
 
@@ -336,6 +362,29 @@ def object_surface(
     saw (not completion points), and viewpoint: (B, 3) or (3,) the camera position (default
     the camera-frame origin): with them the observed normals face the camera, which orients
     concave visible parts right (see :func:`estimate_normals`). Give them when you can.
+    completion_offset: metres; points not ``observed`` (completion points) are moved this far
+    along their outward normals after the normals are estimated: a completion is uncertain to
+    about a centimetre and, from a small training set, tends to be smaller than the object,
+    so a positive offset keeps hands off the surface it may have drawn inside the object.
+    inside: how a query is found inside the object. "nearest" (default): the nearest point's
+    normal faces away from the query. "winding": the generalized winding number of the
+    oriented points (:func:`winding_number`, with :func:`point_areas`) exceeds
+    ``WINDING_INSIDE`` (0.4). "both": the two agree (the depth is then point-to-plane).
+    Measured on hand vertices within 4 cm of the surfaces of twelve objects (sampled and refined grasps of the small model on the duck, three procedural objects and
+    eight of pybullet's meshes, ``scripts/score_example.py``'s scenes; a single view from
+    0.48 m ∪ the model's completion, 1024 points; inside = more than 2 mm deep in the true
+    mesh): "nearest" finds 76 % of inside vertices and reads 9.4 % of outside ones as
+    inside; "winding" 92 % and 2.2 %. The nearest point's normal fails deep in the object
+    (the nearest sample is often a noisy completion point with a tilted normal); the
+    winding number sums every point's vote. An open sheet (a wall seen from one side with
+    no completion behind it) reads as a thin wall: outside on both sides. Yet "nearest" stays
+    the default: refined with the winding test, hands end deeper in the true object (on the
+    duck and three of pybullet's meshes, 8 grasps each, mean depth 1.73 cm against 1.20 cm
+    for "nearest"; more grasps touch with three fingertips, 97 % against 91 %). The small
+    model's completion is off the true surface by more than 2 mm at 75–94 % of its points,
+    and on several objects mostly inside it; the winding test trusts that shrunken surface,
+    while the nearest rule's false "inside" reads keep hands farther out. With a better
+    completion the winding test should be the better choice.
     max_wall: metres or None (default): mark thin walls up to this thick
     (:func:`sheet_offsets`) and read inside there as "between the faces". Off by default:
     on procedural mugs, bowls and cups (3–5 mm walls, 2048 points) it cut the share of
@@ -367,14 +416,73 @@ def object_surface(
         if observed is not None:
             observed = torch.gather(observed.to(idx.device), 1, idx)
     points = points.detach()
+    normals = estimate_normals(points, k=k, observed=observed, viewpoint=viewpoint)
+    if completion_offset != 0.0:
+        if observed is None:
+            raise ValueError("completion_offset needs observed (which points are completion)")
+        unseen = (~observed.to(device=points.device, dtype=torch.bool)).to(points.dtype)
+        points = points + completion_offset * unseen[..., None] * normals
     grid = None
     if grid_padding is not None:
         grid = build_point_grid(points, padding=grid_padding, size=grid_size)
-    normals = estimate_normals(points, k=k, observed=observed, viewpoint=viewpoint)
     offset = None
     if max_wall is not None:
         offset = sheet_offsets(points, normals, k=k, max_thickness=max_wall)
-    return ObjectSurface(points=points, normals=normals, grid=grid, sheet_offset=offset)
+    if inside not in INSIDE_RULES:
+        raise ValueError(f"inside must be one of {', '.join(INSIDE_RULES)}, got {inside!r}")
+    areas = None if inside == "nearest" else point_areas(points)
+    return ObjectSurface(
+        points=points,
+        normals=normals,
+        grid=grid,
+        sheet_offset=offset,
+        areas=areas,
+        inside_rule=inside if areas is not None else "winding",
+    )
+
+
+def point_areas(points: Tensor, *, k: int = 8) -> Tensor:
+    """(B, M) the surface area each point of (B, M, 3) points stands for, m²: π r²/k with r
+    its distance to its k-th nearest other point (k points share the disc of radius r on a
+    locally uniform sample). No gradient."""
+    _check_cloud("points", points)
+    M = points.shape[1]
+    k = max(1, min(k, M - 1))
+    with torch.no_grad():
+        d2 = knn_points(points.detach(), points.detach(), k + 1).dists[..., -1]
+        return torch.pi * d2 / k
+
+
+def winding_number(query: Tensor, surface: ObjectSurface, *, chunk: int = 2048) -> Tensor:
+    """Generalized winding number of an oriented point set at each query (Barill et al.,
+    "Fast winding numbers for soups and clouds", SIGGRAPH 2018), by direct summation:
+
+        w(q) = Σ_i a_i (p_i − q)·n_i / (4π |p_i − q|³)
+
+    about 1 inside a closed, outward-oriented sample and 0 outside, ½ on the surface.
+    |p_i − q| is floored at the point's own disc radius √(a_i/π), so a query next to a
+    sample does not blow up. query: (B, Q, 3) float, metres; surface: with ``areas``.
+    Returns (B, Q), no gradient; queries are taken ``chunk`` at a time (memory B·chunk·M).
+    """
+    _check_cloud("query", query)
+    if surface.areas is None:
+        raise ValueError("winding_number needs surface.areas (object_surface(inside='winding'))")
+    p, n, a = surface.points, surface.normals, surface.areas
+    if query.shape[0] != p.shape[0]:
+        raise ValueError(f"query has {query.shape[0]} scenes, the surface {p.shape[0]}")
+    floor2 = (a / torch.pi)[:, None, :]  # (B, 1, M)
+    pn = (p * n).sum(-1)[:, None, :]  # (B, 1, M)
+    pp = p.square().sum(-1)[:, None, :]
+    out = []
+    with torch.no_grad():
+        q_all = query.detach().to(p.dtype)
+        for start in range(0, q_all.shape[1], chunk):
+            q = q_all[:, start : start + chunk]  # (B, C, 3)
+            dot = pn - q @ n.transpose(1, 2)  # (p − q)·n: (B, C, M)
+            r2 = pp + q.square().sum(-1, keepdim=True) - 2.0 * q @ p.transpose(1, 2)
+            r2 = torch.maximum(r2, floor2)
+            out.append((a[:, None, :] * dot / (4.0 * torch.pi * r2 * r2.sqrt())).sum(-1))
+    return torch.cat(out, dim=1).to(query.dtype)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -384,6 +492,8 @@ class _Nearest:
     offset: Tensor  # (B, Q, 3)
     normal: Tensor  # (B, Q, 3)
     sheet: Tensor | None  # (B, Q) sheet offset of p (0: not a thin wall)
+    inside: Tensor | None = None  # (B, Q) bool from the winding number, or None
+    rule: str = "winding"  # ObjectSurface.inside_rule
 
     @property
     def distance(self) -> Tensor:
@@ -397,8 +507,15 @@ class _Nearest:
 
     @property
     def depth(self) -> Tensor:
-        """(B, Q) depth inside the object, 0 outside: −height behind an ordinary sample;
+        """(B, Q) depth inside the object, 0 outside. With the winding-number test: the
+        distance to the nearest point where inside. Else −height behind an ordinary sample;
         at a thin wall, the distance to the nearer face when between the two, else 0."""
+        if self.inside is not None:
+            if self.rule == "both":
+                depth = torch.relu(-self.height)
+            else:
+                depth = self.distance
+            return torch.where(self.inside, depth, torch.zeros_like(depth))
         h = self.height
         depth = torch.relu(-h)
         if self.sheet is None:
@@ -408,7 +525,8 @@ class _Nearest:
         return torch.where(self.sheet != 0, slab, depth)
 
 
-def _nearest(query: Tensor, surface: ObjectSurface) -> _Nearest:
+def _nearest(query: Tensor, surface: ObjectSurface, *, with_inside: bool = True) -> _Nearest:
+    """with_inside: False skips the winding number (for callers that use only distances)."""
     if query.shape[0] != surface.points.shape[0]:
         raise ValueError(
             f"query has {query.shape[0]} scenes, the surface {surface.points.shape[0]}"
@@ -422,7 +540,16 @@ def _nearest(query: Tensor, surface: ObjectSurface) -> _Nearest:
     sheet = None
     if surface.sheet_offset is not None:
         sheet = torch.gather(surface.sheet_offset.detach(), 1, idx)
-    return _Nearest(offset=query - p.detach(), normal=n.detach(), sheet=sheet)
+    inside = None
+    if with_inside and surface.areas is not None:
+        inside = winding_number(query, surface) > WINDING_INSIDE
+    return _Nearest(
+        offset=query - p.detach(),
+        normal=n.detach(),
+        sheet=sheet,
+        inside=inside,
+        rule=surface.inside_rule,
+    )
 
 
 def signed_distance(query: Tensor, surface: ObjectSurface) -> Tensor:
@@ -493,7 +620,7 @@ def surface_pull_energy(
     B, K, _ = _check_vertices(vertices)
     contact = vertices[:, :, contact_ids]  # (B, K, C, 3)
     C = contact.shape[2]
-    near = _nearest(contact.reshape(B, K * C, 3), surface)
+    near = _nearest(contact.reshape(B, K * C, 3), surface, with_inside=False)
     return _pull(near.distance.view(B, K, C), radius)
 
 

@@ -187,6 +187,8 @@ def guidance_problem(
         observed=torch.stack(seen),
         grid_padding=max(w.max_depth, w.pull_radius) + 0.01,
         grid_size=config.grid_size,
+        inside=config.inside,
+        completion_offset=config.completion_offset,
     )
     ids = None
     if config.vertex_samples > 0:

@@ -337,7 +337,7 @@ def test_grasp_energy_batched_equals_per_scene(hand, scene):
 def test_grid_lookup_gives_the_brute_force_energy(hand, scene):
     box, plane = scene
     assert box.grid is not None
-    brute = ObjectSurface(points=box.points, normals=box.normals)
+    brute = ObjectSurface(points=box.points, normals=box.normals, areas=box.areas)
     H = _random_hands(1, 4, shift_y=-0.01)
     a = grasp_energy(H, hand=hand, surface=box, plane=plane, weights=EnergyWeights())
     b = grasp_energy(H, hand=hand, surface=brute, plane=plane, weights=EnergyWeights())
@@ -357,9 +357,10 @@ def test_observed_points_face_the_camera_on_a_concave_bowl():
     assert (with_view > 0.9).float().mean() > 0.98
     centroid_only = (estimate_normals(pts)[0] * -d).sum(-1)
     assert (centroid_only < 0).float().mean() > 0.5
-    surf = object_surface(pts, observed=seen, max_points=500)
+    surf = object_surface(pts, observed=seen, max_points=500, inside="nearest")
     assert surf.points.shape == (1, 500, 3)
-    # A point in the cavity is outside the object; one behind the bowl's wall is inside.
+    # By the nearest normal (the winding number sees an open sheet: a thin wall, outside on
+    # both sides) a point in the cavity is outside the object; one behind the wall inside.
     q = torch.stack([centre + torch.tensor([0.0, 0.0, 0.03]), centre + torch.tensor([0, 0, 0.065])])
     sd = signed_distance(q[None], surf)[0]
     assert sd[0] > 0 and sd[1] < 0
