@@ -370,7 +370,8 @@ def object_surface(
     normal faces away from the query. "winding": the generalized winding number of the
     oriented points (:func:`winding_number`, with :func:`point_areas`) exceeds
     ``WINDING_INSIDE`` (0.4). "both": the two agree (the depth is then point-to-plane).
-    Measured on hand vertices within 4 cm of the surfaces of twelve objects (sampled and refined grasps of the small model on the duck, three procedural objects and
+    Measured on hand vertices within 4 cm of the surfaces of twelve objects (sampled and refined
+    grasps of the small model on the duck, three procedural objects and
     eight of pybullet's meshes, ``scripts/score_example.py``'s scenes; a single view from
     0.48 m ∪ the model's completion, 1024 points; inside = more than 2 mm deep in the true
     mesh): "nearest" finds 76 % of inside vertices and reads 9.4 % of outside ones as
