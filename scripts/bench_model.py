@@ -9,12 +9,18 @@ times CUDA when present. The train part times full optimizer steps of --train-co
 at its batch size (default configs/small_cpu.yaml: batch 16, 2000-point clouds), before (the
 former neighbour searches and FPS loop, no EMA) and after (the current code with the EMA
 update), alternating in one run; --profile N adds the N top operators of one step of each.
+The guidance part (``--parts guidance``) samples 16 grasps of the example capture
+(``data/examples/duck_on_table.ply``) with the shipped model and ``scripts/sample.py``'s
+sampling defaults, unguided, guided and guided + refined, alternating, and prints what guidance
+adds per call (encode, solver loop, energy set-up, guidance and refinement; no files).
 """
 
 from __future__ import annotations
 
 import argparse
+import statistics
 import sys
+import time
 from pathlib import Path
 
 import torch
@@ -37,9 +43,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument(
         "--parts",
         default="encoders,train,sample,solvers",
-        help="comma list of encoders,train,sample,solvers (train: optimizer steps of "
+        help="comma list of encoders,train,sample,solvers,guidance (train: optimizer steps of "
         "--train-config before/after; solvers: the denoiser step with the scene memory shared "
-        "vs repeated per grasp, and DDIM 50 vs DPM-Solver++ 10 for 16 grasps)",
+        "vs repeated per grasp, and DDIM 50 vs DPM-Solver++ 10 for 16 grasps; guidance: 16 "
+        "grasps of the example capture, unguided / guided / refined)",
     )
     ap.add_argument(
         "--train-config",
@@ -65,7 +72,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {exc}".splitlines()[0], file=sys.stderr)
         return 2
     rows = []
-    for d in devices:
+    if "guidance" in parts:
+        for d in devices:
+            rows += guidance_rows(device=torch.device(d), repeats=args.repeats)
+        parts = tuple(p for p in parts if p != "guidance")
+    for d in devices if parts else ():
         rows += run_benchmark(
             device=torch.device(d),
             hand=hand,
@@ -89,6 +100,14 @@ def main(argv: list[str] | None = None) -> int:
         )
     print(f"torch {torch.__version__}, CPU threads {torch.get_num_threads()}")
     print(format_table(rows))
+    for d in devices:
+        by_mode = {r.name.rsplit(" ", 1)[-1]: r for r in rows if r.name.startswith("guidance,")}
+        if "none" in by_mode and d == by_mode["none"].device:
+            base = by_mode["none"].seconds
+            extra = ", ".join(
+                f"{m} +{by_mode[m].seconds - base:.2f} s" for m in ("guided", "refined")
+            )
+            print(f"guidance [{d}], 16 grasps: unguided {base:.2f} s; {extra}")
     for d in devices if train_cfg is not None else ():
         before, after = (r for r in rows if r.name.startswith("train step") and r.device == d)
         cpu = ""
@@ -111,6 +130,61 @@ def main(argv: list[str] | None = None) -> int:
                 )
             )
     return 0
+
+
+def guidance_rows(*, device: torch.device, repeats: int, num_grasps: int = 16) -> list:
+    """Seconds per call of ``generate_grasps`` for ``num_grasps`` grasps of the example capture
+    with the shipped model, per guidance mode (the other settings: ``SamplingConfig()``), the
+    modes alternating ``repeats`` times after one warm-up round; the median is reported."""
+    import dataclasses
+
+    from s2hgrasp.capture.io import read_capture
+    from s2hgrasp.capture.pipeline import load_sampling_model
+    from s2hgrasp.capture.preprocess import PreprocessConfig, prepare_scene
+    from s2hgrasp.inference import generate_grasps
+    from s2hgrasp.models.bench import BenchRow
+    from s2hgrasp.pretrained import SHIPPED_CHECKPOINT
+    from s2hgrasp.sampling import SamplingConfig
+
+    root = Path(__file__).resolve().parents[1]
+    capture = read_capture(root / "data" / "examples" / "duck_on_table.ply")
+    scene = prepare_scene(capture.points, units="m", config=PreprocessConfig())
+    model = load_sampling_model(SHIPPED_CHECKPOINT, device=str(device))
+    base = SamplingConfig()
+    times: dict[str, list[float]] = {m: [] for m in ("none", "guided", "refined")}
+    for round_ in range(repeats + 1):
+        for mode in times:
+            config = dataclasses.replace(
+                base, guidance=dataclasses.replace(base.guidance, mode=mode)
+            )
+            if device.type == "cuda":
+                torch.cuda.synchronize()
+            start = time.perf_counter()
+            generate_grasps(
+                scene.points,
+                model,
+                num=num_grasps,
+                config=config,
+                seed=round_,
+                point_labels=scene.labels,
+                table_plane=scene.table_plane,
+            )
+            if device.type == "cuda":
+                torch.cuda.synchronize()
+            if round_ > 0:
+                times[mode].append(time.perf_counter() - start)
+    steps = base.steps if base.steps is not None else "model's"
+    return [
+        BenchRow(
+            f"guidance, {num_grasps} grasps, {base.sampler} {steps} steps, shipped model: {mode}",
+            str(device),
+            statistics.median(ts),
+            num_grasps / statistics.median(ts),
+            "grasps/s",
+            None,
+        )
+        for mode, ts in times.items()
+    ]
 
 
 if __name__ == "__main__":
