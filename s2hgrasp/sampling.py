@@ -17,7 +17,9 @@ The pieces:
   (:func:`s2hgrasp.guidance.guided.guided_x0`), and the scheduler steps with it. A one-pass
   generator (GraspCVAE) is called through its ``sample``; a two-stage pipeline completes the
   cloud with its PCN and samples its second stage on the completed cloud. Refinement
-  (``mode="refined"``) then runs a few Adam steps on the physics energy of the drawn hands.
+  (``mode="refined"``) then runs a few Adam steps on the physics energy of the drawn hands,
+  and with any guidance the hands are last lifted clear of the table plane
+  (``GuidanceConfig.table_clearance``).
 
 With ``guidance.mode == "none"`` the result is, seed for seed, the plain DDIM sampler's
 (a test keeps the earlier loop as its reference).
@@ -413,6 +415,14 @@ def _sample(
         res = refine(H, problem=problem, config=g, normalizer=normalizer)
         H, nonfinite, after, steps_run = res.hand, res.nonfinite, res.energy_after, res.steps
         before = res.energy_before
+    if g.table_clearance is not None:
+        from s2hgrasp.guidance.guided import lift_above_table
+
+        lifted = lift_above_table(H, problem=problem, clearance=g.table_clearance)
+        if not torch.equal(lifted, H):
+            H = lifted
+            with torch.no_grad():
+                after = problem_energy(H, problem=problem)
     report = GuidanceReport(
         mode=mode,
         guided=problem.active.clone(),

@@ -81,7 +81,10 @@ class GuidanceConfig:
     printed). inside: the inside test of the penetration term, "winding" (the object points'
     winding number) or "nearest" (the nearest point's normal); see
     :func:`s2hgrasp.guidance.energy.object_surface`. completion_offset: metres the completion
-    points are moved out along their normals (the same function).
+    points are moved out along their normals (the same function). table_clearance: metres or
+    None; after guidance (and refinement) every hand is lifted along the table normal until
+    all its vertices are at least this far above the table plane
+    (:func:`s2hgrasp.guidance.guided.lift_above_table`); None leaves hands where they are.
     """
 
     mode: GuidanceMode = "refined"
@@ -101,6 +104,7 @@ class GuidanceConfig:
     min_object_points: int = 32
     inside: str = "nearest"
     completion_offset: float = 0.0
+    table_clearance: float | None = 0.001
 
     def validate(self) -> None:
         if self.mode not in GUIDANCE_MODES:
@@ -125,6 +129,10 @@ class GuidanceConfig:
         if self.inside not in ("winding", "both", "nearest"):
             raise ValueError(
                 f"guidance inside must be winding, both or nearest, got {self.inside!r}"
+            )
+        if self.table_clearance is not None and not 0 <= self.table_clearance <= 0.05:
+            raise ValueError(
+                f"guidance table_clearance must be in [0, 0.05] m, got {self.table_clearance}"
             )
         if self.surface_points < 16 or self.min_object_points < 3:
             raise ValueError("guidance surface_points must be >= 16 and min_object_points >= 3")

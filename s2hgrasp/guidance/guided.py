@@ -48,12 +48,13 @@ from s2hgrasp.guidance.energy import (
     object_surface,
     pull_vertex_ids,
 )
-from s2hgrasp.hand.params import BETAS, HAND_DIM, HAND_POSE
+from s2hgrasp.hand.params import BETAS, HAND_DIM, HAND_POSE, TRANSL
 
 __all__ = [
     "GuidanceProblem",
     "RefineResult",
     "fit_plane",
+    "lift_above_table",
     "guidance_problem",
     "guided_x0",
     "energy_vertex_ids",
@@ -374,3 +375,28 @@ def refine(
         energy_after=after,
         steps=config.refine_steps,
     )
+
+
+def lift_above_table(H: Tensor, *, problem: GuidanceProblem, clearance: float) -> Tensor:
+    """Translate each hand along its scene's table normal so that its lowest vertex (all of
+    them, not the energy's subset) is at least ``clearance`` metres above the plane: the
+    table as a hard constraint after the soft one. A table term strong enough to clear the
+    last millimetres by gradient steps also lifts hands off the objects they hold (Adam
+    scales every coordinate by its largest gradient), so the last step is this rigid lift.
+
+    H: (B, K, 61) camera-frame hands. Returns (B, K, 61): translation moved by lift · n, lift
+    ≥ 0; hands already clear, and every hand of an inactive scene, are returned bit for bit.
+    """
+    B, K, _ = H.shape
+    hand = problem.hand
+    dtype = getattr(hand, "dtype", H.dtype)
+    with torch.no_grad():
+        verts = hand.forward_vector(H.reshape(B * K, HAND_DIM).to(dtype)).vertices
+        verts = verts.view(B, K, -1, 3).to(H.dtype)
+        plane = problem.plane.to(H.dtype)  # (B, 4), unit normal, up
+        height = (verts @ plane[:, None, :3, None]).squeeze(-1) + plane[:, None, None, 3]
+        lift = torch.relu(clearance - height.min(dim=-1).values)  # (B, K)
+        lift = torch.where(problem.active[:, None], lift, torch.zeros_like(lift))
+        moved = H.clone()
+        moved[..., TRANSL] = H[..., TRANSL] + lift[..., None] * plane[:, None, :3]
+        return torch.where((lift > 0)[..., None], moved, H)
