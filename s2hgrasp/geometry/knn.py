@@ -47,6 +47,7 @@ __all__ = [
     "build_point_grid",
     "grid_nearest",
     "reference_search",
+    "reference_active",
 ]
 
 
@@ -137,6 +138,12 @@ def reference_search() -> Iterator[None]:
         yield
     finally:
         _use_reference = before
+
+
+def reference_active() -> bool:
+    """True inside ``reference_search()``: callers with their own former code paths (the
+    training losses) switch to them too."""
+    return _use_reference
 
 
 def _row_block(points: torch.Tensor, B: int, N: int, S: int) -> int:

@@ -20,6 +20,15 @@ batch. Symbols follow the paper:
 - ``plane_loss``: L_plane = Σ over hand vertices behind the table plane of their distance to it.
 - ``completed_cloud``: P^C = {GSP points whose squared distance to the input object points is
   ≥ θ} ∪ input object points, the cloud on which L_cmap and L_penetr are computed.
+
+Speed (the same values and gradients up to float round-off): the nearest-neighbour searches run
+only from the points that can count. Each hand loss first gathers to the front of every cloud
+(``_compact``) the valid points inside the hand's bounding box grown by its distance gate
+(``_near_box``: max_dist for L_penetr, τ for L_cmap), so table points, dropped completion points
+and points far from the hand never enter a search; L_cmap then searches the predicted contact
+vertices only from the points of the contact map, and the completion mask searches only the
+input object points. Inside ``knn.reference_search()`` (the
+"before" path of ``scripts/bench_model.py --parts train``) the former full-cloud code runs.
 """
 
 from __future__ import annotations
@@ -29,6 +38,7 @@ from typing import Literal
 
 import torch
 
+from s2hgrasp.geometry import knn as _knn
 from s2hgrasp.geometry.knn import chamfer_distance, gather_points, knn_points
 
 __all__ = [
@@ -103,6 +113,54 @@ def vertex_normals(vertices: torch.Tensor, faces: torch.Tensor) -> torch.Tensor:
     return torch.nn.functional.normalize(normals, dim=-1, eps=1e-12)
 
 
+def _compact(points: torch.Tensor, mask: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """The valid points of each cloud moved to the front, padded to the batch's largest count.
+
+    points: (B, P, C) float; mask: (B, P) bool valid points.
+    Returns (points (B, K, C), mask (B, K) bool), K = max(1, max valid count); valid points keep
+    their order; padding rows repeat some invalid or valid row and are masked out. Differentiable
+    in ``points`` (a gather).
+    """
+    counts = mask.sum(-1)  # (B,)
+    K = min(max(int(counts.max()), 1), points.shape[1]) if mask.numel() else 0
+    with torch.no_grad():
+        order = torch.sort((~mask).to(torch.uint8), dim=1, stable=True).indices[:, :K]
+        keep = torch.arange(K, device=mask.device) < counts.unsqueeze(-1)
+    return gather_points(points, order), keep
+
+
+# Added to the reach of a box test so that float round-off in the distances never puts a point
+# that the test dropped within the reach (metres; far above float32 error at scene scale).
+_BOX_MARGIN = 1e-5
+
+
+# Where the hand losses search sample by sample (``_per_sample``): on the CPU a loop over the
+# batch costs little and saves the padding to the batch's largest count; on CUDA one padded
+# batched search per loss (no host sync per sample).
+_PER_SAMPLE_DEVICES = ("cpu",)
+
+
+def _per_sample(points: torch.Tensor) -> bool:
+    return points.device.type in _PER_SAMPLE_DEVICES
+
+
+def _near_box(points: torch.Tensor, ref: torch.Tensor, reach: float) -> torch.Tensor:
+    """Which points may lie within ``reach`` of some ``ref`` point (no gradient).
+
+    points: (B, P, 3); ref: (B, R, 3), R >= 1; reach: metres.
+    Returns (B, P) bool: inside the bounding box of ``ref`` grown by ``reach`` (+ a margin) on
+    every side. A point outside is farther than ``reach`` from every ref point, so dropping it
+    cannot change a nearest-distance test against ``reach``.
+    """
+    with torch.no_grad():
+        r = ref.detach()
+        grow = reach + _BOX_MARGIN
+        lo = r.min(dim=1, keepdim=True).values - grow  # (B, 1, 3)
+        hi = r.max(dim=1, keepdim=True).values + grow
+        p = points.detach()
+        return ((p >= lo) & (p <= hi)).all(dim=-1)
+
+
 def param_loss(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
     """pred, target: (B, 61) normalized parameters -> L1 mean."""
     return (pred - target).abs().mean()
@@ -129,6 +187,95 @@ def cmap_loss(
     threshold: τ in metres (a point is in the contact map when D ≤ τ²).
     Returns the per-sample sum over the contact map, averaged over the batch (m²).
     """
+    if mask_from not in ("gt", "pred"):
+        raise ValueError(f"mask_from must be 'gt' or 'pred', got {mask_from!r}")
+    if _knn.reference_active() or object_points.shape[1] == 0:
+        return _former_cmap_loss(
+            pred_contact=pred_contact,
+            gt_contact=gt_contact,
+            object_points=object_points,
+            object_mask=object_mask,
+            threshold=threshold,
+            mask_from=mask_from,
+        )
+    ref_contact = gt_contact if mask_from == "gt" else pred_contact
+    # Only valid points within τ of the reference hand's box can be in the contact map.
+    near = _near_box(object_points, ref_contact, threshold) & object_mask
+    if _per_sample(object_points):
+        return _cmap_per_sample(
+            pred_contact=pred_contact,
+            gt_contact=gt_contact,
+            object_points=object_points,
+            near=near,
+            threshold=threshold,
+            mask_from=mask_from,
+        )
+    points, valid = _compact(object_points, near)  # (B, K, 3)
+    if mask_from == "pred":
+        d_pred = knn_points(points, pred_contact, 1).dists[..., 0]  # (B, K)
+        in_map = (d_pred.detach() <= threshold * threshold) & valid
+        return (d_pred * in_map).sum(-1).mean()
+    with torch.no_grad():
+        d_ref = knn_points(points, gt_contact, 1).dists[..., 0]
+        in_map = (d_ref <= threshold * threshold) & valid
+    # Only the contact map's points add to the sum: search the predicted hand from those alone.
+    points, in_map = _compact(points, in_map)
+    d_pred = knn_points(points, pred_contact, 1).dists[..., 0]
+    return (d_pred * in_map).sum(-1).mean()
+
+
+def _cmap_per_sample(
+    *,
+    pred_contact: torch.Tensor,
+    gt_contact: torch.Tensor,
+    object_points: torch.Tensor,
+    near: torch.Tensor,
+    threshold: float,
+    mask_from: str,
+) -> torch.Tensor:
+    """``cmap_loss`` with one search per sample over its ``near`` points (B, P) bool, no padding.
+    With the GT map, the GT contact vertices searched are those within τ of the near points'
+    box: the nearest vertex of a point of the map lies within τ of it."""
+    terms = []
+    for b in range(object_points.shape[0]):
+        rows = near[b].nonzero().squeeze(1)
+        pts = object_points[b].index_select(0, rows).unsqueeze(0)  # (1, n, 3)
+        pred = pred_contact[b : b + 1]
+        zero = pred[:, :0].sum()
+        if len(rows) == 0:
+            terms.append(zero)
+            continue
+        if mask_from == "pred":
+            d_pred = knn_points(pts, pred, 1).dists[..., 0]  # (1, n)
+            terms.append((d_pred * (d_pred.detach() <= threshold * threshold)).sum())
+            continue
+        with torch.no_grad():
+            cols = _near_box(gt_contact[b : b + 1], pts, threshold)[0].nonzero().squeeze(1)
+            if len(cols) == 0:
+                terms.append(zero)
+                continue
+            gt = gt_contact[b].index_select(0, cols).unsqueeze(0)
+            d_ref = knn_points(pts, gt, 1).dists[0, :, 0]  # (n,)
+            in_map = (d_ref <= threshold * threshold).nonzero().squeeze(1)
+        if len(in_map) == 0:
+            terms.append(zero)
+            continue
+        d_pred = knn_points(pts.index_select(1, in_map), pred, 1).dists
+        terms.append(d_pred.sum())
+    return torch.stack(terms).mean()
+
+
+def _former_cmap_loss(
+    *,
+    pred_contact: torch.Tensor,
+    gt_contact: torch.Tensor,
+    object_points: torch.Tensor,
+    object_mask: torch.Tensor,
+    threshold: float,
+    mask_from: str,
+) -> torch.Tensor:
+    """``cmap_loss`` as first written (searches over the whole cloud, then masks), kept for
+    ``knn.reference_search()`` and the tests."""
     d_pred = knn_points(object_points, pred_contact, 1).dists[..., 0]  # (B, P)
     if mask_from == "gt":
         with torch.no_grad():
@@ -156,6 +303,63 @@ def penetration_loss(
     Returns the batch mean of the per-sample mean squared distance of the inside points (0 for a
     sample with none), m².
     """
+    if _knn.reference_active() or object_points.shape[1] == 0:
+        return _former_penetration_loss(
+            hand_vertices=hand_vertices,
+            hand_normals=hand_normals,
+            object_points=object_points,
+            object_mask=object_mask,
+            max_dist=max_dist,
+        )
+    # A point counts only within max_dist of a hand vertex: drop the table points and the
+    # points outside the hand's box grown by max_dist before the search.
+    near = _near_box(object_points, hand_vertices, max_dist) & object_mask
+    if not _per_sample(object_points):
+        points, valid = _compact(object_points, near)  # (B, K, 3)
+        return _former_penetration_loss(
+            hand_vertices=hand_vertices,
+            hand_normals=hand_normals,
+            object_points=points,
+            object_mask=valid,
+            max_dist=max_dist,
+        )
+    # One search per sample over its own near points and near vertices (no padding to the
+    # batch's largest count). The nearest vertex of a counted point p lies within max_dist of p,
+    # so inside the box of the near points grown by max_dist: the search keeps it, and keeps
+    # the first index on ties, since the vertex subset keeps the vertex order.
+    terms = []
+    for b in range(object_points.shape[0]):
+        rows = near[b].nonzero().squeeze(1)
+        pts = object_points[b].index_select(0, rows).unsqueeze(0)  # (1, n, 3)
+        cols = rows[:0]
+        if len(rows):
+            cols = _near_box(hand_vertices[b : b + 1], pts, max_dist)[0].nonzero().squeeze(1)
+        if len(cols) == 0:  # no point within max_dist of the hand
+            terms.append(hand_vertices[b, :0].sum())
+            continue
+        terms.append(
+            _former_penetration_loss(
+                hand_vertices=hand_vertices[b].index_select(0, cols).unsqueeze(0),
+                hand_normals=hand_normals[b].index_select(0, cols).unsqueeze(0),
+                object_points=pts,
+                object_mask=torch.ones_like(rows, dtype=torch.bool).unsqueeze(0),
+                max_dist=max_dist,
+            )
+        )
+    return torch.stack(terms).mean()
+
+
+def _former_penetration_loss(
+    *,
+    hand_vertices: torch.Tensor,
+    hand_normals: torch.Tensor,
+    object_points: torch.Tensor,
+    object_mask: torch.Tensor,
+    max_dist: float,
+) -> torch.Tensor:
+    """``penetration_loss`` as first written (a search from every point of the cloud, then the
+    mask), kept for ``knn.reference_search()`` and the tests; ``penetration_loss`` runs it on
+    the compacted cloud."""
     knn = knn_points(object_points, hand_vertices, 1)
     d = knn.dists[..., 0]  # (B, P)
     with torch.no_grad():
@@ -215,8 +419,38 @@ def completed_cloud(
         return points, object_mask
     comp = completion.detach()
     with torch.no_grad():
+        if not _knn.reference_active() and _per_sample(points):
+            keep = _coverage_per_sample(points, object_mask, comp, threshold)
+            return torch.cat([points, comp], dim=1), torch.cat([object_mask, keep], dim=1)
+        obj, obj_mask = points, object_mask
+        if not _knn.reference_active() and points.shape[1] > 0:
+            obj, obj_mask = _compact(points, object_mask)  # search the object points only
         # Non-object input points are moved 1 km away so that they never "cover" anything.
-        obj = torch.where(object_mask.unsqueeze(-1), points, torch.full_like(points, 1e3))
+        obj = torch.where(obj_mask.unsqueeze(-1), obj, torch.full_like(obj, 1e3))
         d = knn_points(comp, obj, 1).dists[..., 0]  # (B, Nf)
         keep = d >= threshold * threshold
     return torch.cat([points, comp], dim=1), torch.cat([object_mask, keep], dim=1)
+
+
+def _coverage_per_sample(
+    points: torch.Tensor, object_mask: torch.Tensor, comp: torch.Tensor, threshold: float
+) -> torch.Tensor:
+    """The ``keep`` mask of ``completed_cloud`` (B, Nf) bool, one search per sample (no
+    gradient). A completion point within θ of an object point o lies in the object points' box
+    grown by θ, and o in the box of those completion points grown by θ: only these points enter
+    the search; every other completion point is kept."""
+    keep = torch.ones(comp.shape[:2], dtype=torch.bool, device=comp.device)
+    for b in range(points.shape[0]):
+        obj = points[b, object_mask[b]].unsqueeze(0)  # (1, n, 3)
+        if obj.shape[1] == 0:
+            continue
+        rows = _near_box(comp[b : b + 1], obj, threshold)[0].nonzero().squeeze(1)
+        if len(rows) == 0:
+            continue
+        cand = comp[b].index_select(0, rows).unsqueeze(0)  # (1, m, 3)
+        obj = obj[:, _near_box(obj, cand, threshold)[0]]
+        if obj.shape[1] == 0:
+            continue
+        d = knn_points(cand, obj, 1).dists[0, :, 0]  # (m,)
+        keep[b, rows] = d >= threshold * threshold
+    return keep
