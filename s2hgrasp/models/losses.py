@@ -12,23 +12,26 @@ batch. Symbols follow the paper:
   hand, a hand far from the object would have an empty contact map and zero loss (a degenerate
   minimum of the literal equation). ``mask_from="pred"`` gives the literal form.
 - ``penetration_loss``: L_penetr = mean over object points inside the hand of the squared
-  distance to the nearest hand vertex. Inside test (GraspTTA / ContactOpt style, differentiable
-  enough because the mask is piecewise constant): a point is inside when it lies behind the
-  outward normal of its nearest hand vertex, ``(p − v) · n_v < 0``, and within ``max_dist`` of
-  that vertex (far points are never inside a hand a few cm thick; the gate removes false
-  positives behind concave parts of the mesh).
+  distance to the nearest hand vertex, in cm² (the one term not in m²: see its docstring).
+  Inside test (GraspTTA / ContactOpt style, differentiable enough because the mask is
+  piecewise constant): a point is inside when it lies behind the outward normal of its nearest
+  hand vertex, ``(p − v) · n_v < 0``, and within ``max_dist`` of that vertex (far points are
+  never inside a hand a few cm thick; the gate removes false positives behind concave parts of
+  the mesh).
 - ``plane_loss``: L_plane = Σ over hand vertices behind the table plane of their distance to it.
 - ``completed_cloud``: P^C = {GSP points whose squared distance to the input object points is
   ≥ θ} ∪ input object points, the cloud on which L_cmap and L_penetr are computed.
 
 Speed (the same values and gradients up to float round-off): the nearest-neighbour searches run
-only from the points that can count. Each hand loss first gathers to the front of every cloud
-(``_compact``) the valid points inside the hand's bounding box grown by its distance gate
-(``_near_box``: max_dist for L_penetr, τ for L_cmap), so table points, dropped completion points
-and points far from the hand never enter a search; L_cmap then searches the predicted contact
-vertices only from the points of the contact map, and the completion mask searches only the
-input object points. Inside ``knn.reference_search()`` (the
-"before" path of ``scripts/bench_model.py --parts train``) the former full-cloud code runs.
+only from the points that can count. The hand losses keep the valid points inside the hand's
+bounding box grown by their distance gate (``_near_box``: max_dist for L_penetr, τ for L_cmap),
+so table points, dropped completion points and points far from the hand never enter a search;
+on the CPU each sample is searched alone (no padding to the batch's largest count), elsewhere
+the kept points are gathered to the front of each cloud (``_compact``) for one batched search.
+L_cmap searches the predicted contact vertices only from the points of the contact map, the
+completion mask searches only the object points near the completion, and the Chamfer distances
+of L_GSP search with the larger cloud as rows. Inside ``knn.reference_search()`` (the "before"
+path of ``scripts/bench_model.py --parts train``) the former full-cloud code runs.
 """
 
 from __future__ import annotations
@@ -40,6 +43,8 @@ import torch
 
 from s2hgrasp.geometry import knn as _knn
 from s2hgrasp.geometry.knn import chamfer_distance, gather_points, knn_points
+
+M2_TO_CM2 = 1e4  # L_penetr is reported in cm² (penetration_loss)
 
 __all__ = [
     "LossWeights",
@@ -59,9 +64,10 @@ __all__ = [
 @dataclasses.dataclass
 class LossWeights:
     """λ of each term. Defaults: the paper's View-S2HGD weights (sec. 5.1); Object-S2HGD uses
-    ``penetration=20, param=250`` (``LossWeights.object_split()``). ``plane_fit`` weighs the
-    supervision of the regressed table plane (not a paper term; the paper regresses the plane
-    without stating its loss)."""
+    ``penetration=20, param=250`` (configs/s2hgrasp_object.yaml). ``penetration`` weighs L_penetr
+    in cm² (``penetration_loss``), so the paper's λ_pe applies unchanged. ``plane_fit`` weighs
+    the supervision of the regressed table plane (not a paper term; the paper regresses the
+    plane without stating its loss)."""
 
     gsp: float = 5.0
     gcp: float = 2.0
@@ -71,10 +77,6 @@ class LossWeights:
     penetration: float = 15.0
     plane: float = 1.0
     plane_fit: float = 1.0
-
-    @classmethod
-    def object_split(cls) -> LossWeights:
-        return cls(penetration=20.0, param=250.0)
 
 
 @dataclasses.dataclass
@@ -301,7 +303,8 @@ def penetration_loss(
     hand_vertices, hand_normals: (B, V, 3) posed vertices and their outward unit normals.
     object_points: (B, P, 3); object_mask: (B, P) bool valid points; max_dist: metres.
     Returns the batch mean of the per-sample mean squared distance of the inside points (0 for a
-    sample with none), m².
+    sample with none), cm²: in m² a 1 cm penetration gives 1e-4, and the paper's λ_pe = 15 made
+    the term about 1e-5 of the total loss.
     """
     if _knn.reference_active() or object_points.shape[1] == 0:
         return _former_penetration_loss(
@@ -369,7 +372,7 @@ def _former_penetration_loss(
         inside = ((object_points.detach() - v) * n).sum(-1) < 0
         inside &= (d.detach() < max_dist * max_dist) & object_mask
         count = inside.sum(-1).clamp_min(1)
-    return ((d * inside).sum(-1) / count).mean()
+    return M2_TO_CM2 * ((d * inside).sum(-1) / count).mean()
 
 
 def plane_loss(*, hand_vertices: torch.Tensor, plane: torch.Tensor) -> torch.Tensor:
@@ -393,9 +396,24 @@ def completion_loss(
 
     coarse: (B, Nc, 3); fine: (B, Nf, 3); target: (B, M, 3) full object surface points.
     """
-    cd_coarse = chamfer_distance(coarse, target).distance
-    cd_fine = chamfer_distance(fine, target).distance
+    if _knn.reference_active():
+        cd_coarse = chamfer_distance(coarse, target).distance
+        cd_fine = chamfer_distance(fine, target).distance
+        return (cd_coarse + cd_fine).mean()
+    # CD is symmetric: with the larger cloud as x the CPU search is ~25% faster (the nearest x
+    # of every y is reduced over longer row blocks); the sum of the two means is the same.
+    cd_coarse = _chamfer_larger_first(coarse, target)
+    cd_fine = _chamfer_larger_first(fine, target)
     return (cd_coarse + cd_fine).mean()
+
+
+def _chamfer_larger_first(x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
+    """``chamfer_distance(x, y).distance`` (B,), searched with the larger cloud as rows."""
+    if x.shape[1] >= y.shape[1]:
+        return chamfer_distance(x, y).distance
+    res = chamfer_distance(y, x)
+    # distance = mean(y→x) + mean(x→y); add in the order of chamfer_distance(x, y).
+    return res.y_to_x.mean(-1) + res.x_to_y.mean(-1)
 
 
 def completed_cloud(

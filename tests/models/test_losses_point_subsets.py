@@ -174,3 +174,22 @@ def test_reference_search_runs_the_former_loss_code(monkeypatch):
     calls.clear()
     losses.penetration_loss(**kwargs)
     assert calls and all(n < P for n in calls)  # the new path searches fewer points
+
+
+def test_completion_loss_matches_the_former_argument_order():
+    g = torch.Generator().manual_seed(3)
+    tensors = {
+        "coarse": torch.randn(3, 16, 3, generator=g) * 0.05,
+        "fine": torch.randn(3, 64, 3, generator=g) * 0.05,
+        "target": torch.randn(3, 200, 3, generator=g) * 0.05,
+    }
+    new = _value_and_grads(losses.completion_loss, tensors)
+    with knn.reference_search():
+        ref = _value_and_grads(losses.completion_loss, tensors)
+    _assert_same(new, ref)
+    # Independent answer: the squared Chamfer distance from the whole distance matrix.
+    d = torch.cdist(tensors["fine"], tensors["target"]).square()
+    cd_fine = d.min(2).values.mean(1) + d.min(1).values.mean(1)
+    d = torch.cdist(tensors["coarse"], tensors["target"]).square()
+    cd_coarse = d.min(2).values.mean(1) + d.min(1).values.mean(1)
+    torch.testing.assert_close(new[0], (cd_fine + cd_coarse).mean(), rtol=1e-5, atol=1e-9)
