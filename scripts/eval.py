@@ -122,7 +122,7 @@ def _roles(text: str | None) -> dict[str, str] | None:
 
 
 def _checkpoint_path(spec: str) -> Path:
-    """CKPT of ``CKPT`` or ``CKPT@MODE`` (``s2hgrasp.engine.evaluate.split_method_spec``)."""
+    """CKPT of ``CKPT`` or ``CKPT@MODE`` (``s2hgrasp.evaluation.run.split_method_spec``)."""
     head, sep, tail = spec.rpartition("@")
     return Path(head) if sep and tail in ("none", "guided", "refined") else Path(spec)
 
@@ -194,7 +194,7 @@ def _merge(args: argparse.Namespace) -> int:
     if not Path(args.out).is_dir():
         fail(f"--out {args.out} is not a folder")
     EVAL_OUTPUTS.check(args.out, overwrite=True)
-    from s2hgrasp.engine.evaluate import merge_evaluation
+    from s2hgrasp.evaluation.run import merge_evaluation
 
     files = merge_evaluation(out_dir=args.out, renders=args.renders)
     EVAL_OUTPUTS.mark(args.out)
@@ -215,7 +215,7 @@ def main(argv: list[str] | None = None) -> int:
         removed = EVAL_OUTPUTS.clear(out)
         if removed:
             print(f"removed {len(removed)} outputs of a previous evaluation from {out}")
-    from s2hgrasp.engine.evaluate import EvalOptions, run_evaluation_cli
+    from s2hgrasp.evaluation.run import EvalOptions, run_evaluation_cli
     from s2hgrasp.guidance.config import GuidanceConfig
     from s2hgrasp.sampling import SamplingConfig
 

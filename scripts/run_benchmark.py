@@ -5,7 +5,7 @@
     python scripts/run_benchmark.py --split view --dry-run      # print the plan and commands only
     python scripts/run_benchmark.py --split view --eval-only --max-scenes 600
 
-Columns (s2hgrasp/engine/benchmark.py): View — Ours (configs/small_cpu.yaml), GC, DiffuGrasp
+Columns (s2hgrasp/evaluation/benchmark.py): View — Ours (configs/small_cpu.yaml), GC, DiffuGrasp
 without Global Perception, Ours without the hand encoder; Object — Ours, GC, PCN + GC, PCN + DG
 (after the PCN of configs/small/pcn_object.yaml). A killed run resumes where it stopped; finished
 runs are not trained again. The evaluation writes outputs/eval/small_<split>_benchmark/ (table.md,
@@ -69,7 +69,7 @@ def main(argv: list[str] | None = None) -> int:
         check_writable_dir(out)
         if not args.eval_only:
             check_writable_dir(args.log_dir, what="--log-dir")
-    from s2hgrasp.engine.benchmark import eval_command, plan, run_trainings, training_done
+    from s2hgrasp.evaluation.benchmark import eval_command, plan, run_trainings, training_done
 
     trainings = plan(args.split)
     threads = args.threads or max(1, (os.cpu_count() or 1) // max(1, args.lanes))

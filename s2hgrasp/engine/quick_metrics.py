@@ -16,37 +16,8 @@ import torch
 from torch import nn
 
 from s2hgrasp.engine.distributed import DistEnv, all_reduce_sums
-
-
-def object_meshes(store: Any, object_ids: set[str]) -> dict[str, Any]:
-    """``object_id -> ObjectMesh`` for the ids of a built dataset (``StoredDataset``).
-
-    Procedural ids (``<category>_<seed:04d>``) are rebuilt directly; others are looked up by
-    walking the build's object spec once.
-    """
-    from s2hgrasp.objects import CATEGORIES, iter_objects, make_object
-
-    found: dict[str, Any] = {}
-    spec = str(store.index.get("config", {}).get("objects", ""))
-    rest = set()
-    for oid in object_ids:
-        category, _, seed = oid.rpartition("_")
-        if spec.startswith("procedural") and category in CATEGORIES and seed.isdigit():
-            found[oid] = make_object(category, int(seed))
-        else:
-            rest.add(oid)
-    if rest:
-        if not spec:
-            raise ValueError(f"{store.root}: index.json names no object spec to find meshes in")
-        for obj in iter_objects(spec):
-            if obj.object_id in rest:
-                found[obj.object_id] = obj
-                rest.discard(obj.object_id)
-                if not rest:
-                    break
-    if rest:
-        raise ValueError(f"objects {sorted(rest)[:3]} are not in the build's spec {spec!r}")
-    return found
+from s2hgrasp.evaluation.scenes import object_meshes
+from s2hgrasp.metrics import score_grasp
 
 
 class QuickGraspMetrics:
@@ -67,8 +38,6 @@ class QuickGraspMetrics:
         self._meshes: dict[str, Any] | None = None
 
     def __call__(self, model: nn.Module, env: DistEnv) -> dict[str, float]:
-        from s2hgrasp.metrics import score_grasp
-
         mine = self.indices[env.rank :: env.world_size]
         samples = [self.dataset[i] for i in mine]
         if self._meshes is None:

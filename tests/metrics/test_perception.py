@@ -309,7 +309,8 @@ def test_summary_rows_markdown_and_shard_files(tmp_path):
 def test_evaluate_model_scores_the_heads_outputs_it_sampled_with():
     """The evaluation hook: one record per scene, scored on the very GSP output and GCP logits
     of the model's forward pass (recomputed here through ``sampling_context``)."""
-    from s2hgrasp.engine.evaluate import EvalOptions, EvalScene, evaluate_model
+    from s2hgrasp.evaluation.run import EvalOptions, evaluate_model
+    from s2hgrasp.evaluation.scenes import EvalScene
     from s2hgrasp.guidance.config import GuidanceConfig
     from s2hgrasp.models.s2hgrasp_net import build_model
     from s2hgrasp.models.synthetic import tiny_model_config

@@ -164,7 +164,7 @@ def test_eval_overwrite_refuses_a_folder_eval_did_not_write(tmp_path, capsys):
 def test_eval_overwrite_clears_only_the_previous_evaluation(tmp_path, capsys, monkeypatch):
     """The evaluation itself is replaced by a stand-in that writes a new table: what matters
     here is what is left in --out around it (no render of the previous run)."""
-    import s2hgrasp.engine.evaluate as evaluate
+    import s2hgrasp.evaluation.run as evaluate
 
     out = tmp_path / "ev"
     _previous_eval(out)
@@ -227,7 +227,7 @@ def test_eval_cheap_refusals_are_one_line(tmp_path, capsys, argv, message):
 
 
 def test_benchmark_eval_command_replaces_its_own_table():
-    from s2hgrasp.engine.benchmark import eval_command
+    from s2hgrasp.evaluation.benchmark import eval_command
 
     assert "--overwrite" in eval_command("view", out=Path("outputs/x"))
 

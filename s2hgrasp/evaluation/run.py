@@ -1,10 +1,9 @@
 """Evaluation: generate grasps for every test scene, score them against the full object meshes,
 and collect one record per grasp (the metric protocol of docs/design.md, the paper's Tables 1–4).
 
-Scenes come from a built dataset's test split (:class:`DatasetScenes`: View-S2HGD or
-Object-S2HGD) or are made on the fly from a folder of unseen meshes (:class:`ObjectFolderScenes`,
-the paper's HO3D / ObMan-object generalization sets: a few resting poses × a few camera views
-per mesh, with the dataset builder's settle / camera / ray-cast / cloud code, no annotations).
+Scenes come from a built dataset's test split or from a folder of unseen meshes
+(``s2hgrasp.evaluation.scenes``); records and their CSV are ``s2hgrasp.evaluation.records``,
+the tables and other report files ``s2hgrasp.evaluation.report``.
 
 For each method (a checkpoint, rebuilt by :func:`load_generator`) and each scene, K grasps are
 sampled and scored with ``s2hgrasp.metrics.score_grasps`` against the object mesh placed by the
@@ -31,51 +30,68 @@ Sharding (``--shard K/N``): scenes are cut into consecutive batches of ``batch_s
 fixed order; shard K takes the batches b with b mod N = K, and batch b samples with a generator
 seeded by (seed, b), so the union of the shards equals the unsharded run grasp for grasp (for
 the same seed and batch size). Every record holds its 61 parameters, so the per-shard CSVs are
-all the merge step (:func:`s2hgrasp.engine.report.merge_shards`) needs.
+all the merge step (:func:`s2hgrasp.evaluation.records.merge_shards`) needs.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import math
+import json
 import time
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, NamedTuple, Protocol
+from typing import Any, NamedTuple
 
 import numpy as np
 import torch
 from torch import nn
 from tqdm import tqdm
 
+from s2hgrasp.config import config_to_dict, load_config
+from s2hgrasp.data.config import BuildConfig
+from s2hgrasp.devices import resolve_device
+from s2hgrasp.engine.checkpoint import load_checkpoint
 from s2hgrasp.engine.config import TrainConfig
-from s2hgrasp.hand.params import HAND_DIM, HAND_POSE
+from s2hgrasp.evaluation import report
+from s2hgrasp.evaluation.records import (
+    GT_METHOD,
+    GraspRecord,
+    merge_shards,
+    shard_csv_path,
+    shard_meta_path,
+    write_records_csv,
+)
+from s2hgrasp.evaluation.scenes import (
+    DatasetScenes,
+    EvalScene,
+    SceneBatches,
+    SceneSet,
+    object_folder_scenes,
+    open_scene_set,
+    shard_batches,
+)
+from s2hgrasp.guidance.config import GUIDANCE_MODES, GuidanceConfig
+from s2hgrasp.hand import load_hand
+from s2hgrasp.hand.params import BETAS, GLOBAL_ORIENT, HAND_DIM, HAND_POSE, TRANSL
 from s2hgrasp.hand.zones import fingertip_labels
-from s2hgrasp.metrics import GraspMetrics, score_grasps
+from s2hgrasp.io import atomic_write_text
+from s2hgrasp.metrics import cloud_diversity, perception, score_grasps
 from s2hgrasp.models.baselines import build_from_config
 from s2hgrasp.sampling import SamplingConfig, generator_refusal, sample_grasps
 
 __all__ = [
-    "ArchTrainConfig",
-    "DatasetScenes",
     "EvalOptions",
-    "EvalScene",
-    "GraspRecord",
-    "ObjectFolderScenes",
-    "SceneSet",
+    "EvalRun",
     "evaluate_annotations",
     "evaluate_model",
     "load_generator",
+    "merge_evaluation",
     "per_cloud_diversity",
-    "shard_batches",
+    "run_evaluation",
+    "run_evaluation_cli",
     "shard_scenes",
+    "split_method_spec",
 ]
-
-GT_METHOD = "GT"
-
-
-# TrainConfig carries ``arch`` and ``baseline``; the old name stays for readers of this module.
-ArchTrainConfig = TrainConfig
 
 
 @dataclasses.dataclass
@@ -124,8 +140,6 @@ class EvalOptions:
 
 def unguided_sampling() -> SamplingConfig:
     """Evaluation's default sampling: the checkpoint's solver settings, guidance off."""
-    from s2hgrasp.guidance.config import GuidanceConfig
-
     return SamplingConfig(guidance=GuidanceConfig(mode="none"))
 
 
@@ -133,8 +147,6 @@ def split_method_spec(spec: str | Path) -> tuple[Path, str | None]:
     """``CKPT`` or ``CKPT@MODE`` (MODE a guidance mode: none, guided, refined) -> (path, mode
     or None). The suffix lets one checkpoint be scored as several columns ("Ours",
     "Ours + guidance", "Ours + guidance + refinement")."""
-    from s2hgrasp.guidance.config import GUIDANCE_MODES
-
     text = str(spec)
     head, sep, tail = text.rpartition("@")
     if sep and tail in GUIDANCE_MODES:
@@ -150,335 +162,18 @@ def method_sampling(options: EvalOptions, mode: str | None) -> SamplingConfig:
     return dataclasses.replace(options.sampling, guidance=guidance)
 
 
-@dataclasses.dataclass
-class EvalScene:
-    """One test scene (one view), camera frame, metres.
-
-    scene: position in the scene set (the key of every record); points: (N, 3) float32;
-    point_labels: (N,) uint8; table_plane: (4,) n·x + d = 0, n up; object_pose: (4, 4) object
-    mesh → camera; hand: (61,) the annotated grasp, or None (no annotations); hand_pool:
-    (P, 61) every table-clear grasp the dataset stores for this view (the annotation first), or
-    None (a dataset built without the pool, or no annotations);
-    sample_index: the dataset row (−1 for generated scenes); category_id: the dataset's class
-    id, the GCP target (−1: none in the model's label space, as for mesh-folder scenes).
-    """
-
-    scene: int
-    points: np.ndarray
-    point_labels: np.ndarray
-    table_plane: np.ndarray
-    object_pose: np.ndarray
-    object_id: str
-    category: str
-    pose_id: int
-    view_id: int
-    hand: np.ndarray | None
-    sample_index: int = -1
-    hand_pool: np.ndarray | None = None
-    category_id: int = -1
-
-
-# (batch number, that batch's scenes that exist): one shard's share of a scene set.
-SceneBatches = list[tuple[int, list[EvalScene]]]
-
-
-class SceneSet(Protocol):
-    """Test scenes addressed by position; ``scene(i)`` is None for a view that was dropped."""
-
-    has_annotations: bool
-    hand_model: str  # the hand model of the annotations ("open" or a MANO file)
-
-    def __len__(self) -> int: ...
-
-    def scene(self, i: int) -> EvalScene | None: ...
-
-    def meshes(self, object_ids: set[str]) -> dict[str, Any]: ...
-
-    def describe(self) -> dict[str, Any]: ...
-
-
-@dataclasses.dataclass
-class GraspRecord:
-    """One scored grasp: one row of the per-grasp CSV.
-
-    method: column name ("GT" for the annotations); scene / grasp: scene position and index of
-    the grasp among the scene's K; metric fields as ``GraspMetrics`` (None: not computed);
-    hand: (61,) float the grasp, camera frame. fingers_in_contact: fingertips (distal
-    phalanx zones) within 5 mm of the object. sample_seconds: wall time of sampling its batch
-    divided by the batch's drawn grasps (None for annotations). cloud_*: the per-cloud
-    diversity of its scene's D drawn grasps (module docstring), on the record of grasp 0 only
-    (None elsewhere and when D < 2): cloud_samples D, cloud_wrist_spread_cm, cloud_rotation_deg
-    (mean pairwise angle), cloud_axis_var / cloud_angle_var (σ² within the cloud, raw),
-    cloud_distinct (distinct grasps).
-    """
-
-    method: str
-    scene: int
-    grasp: int
-    object_id: str
-    category: str
-    pose_id: int
-    view_id: int
-    sample_index: int
-    penetration_depth_cm: float | None
-    penetration_volume_cm3: float | None
-    intersection_volume_cm3: float | None
-    displacement_cm: float | None
-    contact: bool | None
-    table_penetration_cm: float | None
-    hand: np.ndarray
-    fingers_in_contact: int | None = None
-    sample_seconds: float | None = None
-    cloud_samples: int | None = None
-    cloud_wrist_spread_cm: float | None = None
-    cloud_rotation_deg: float | None = None
-    cloud_axis_var: float | None = None
-    cloud_angle_var: float | None = None
-    cloud_distinct: int | None = None
-
-    def set_cloud(self, d: Any, *, samples: int) -> None:
-        """Store ``d`` (a ``CloudDiversity`` of ``samples`` grasps) in the cloud_* fields."""
-        self.cloud_samples = int(samples)
-        self.cloud_wrist_spread_cm = 100.0 * float(d.wrist_spread)
-        self.cloud_rotation_deg = math.degrees(float(d.rotation_spread))
-        self.cloud_axis_var = float(d.axis_var)
-        self.cloud_angle_var = float(d.angle_var)
-        self.cloud_distinct = int(d.distinct)
-
-    def metrics(self) -> GraspMetrics:
-        return GraspMetrics(
-            penetration_depth_cm=self.penetration_depth_cm,
-            penetration_volume_cm3=self.penetration_volume_cm3,
-            intersection_volume_cm3=self.intersection_volume_cm3,
-            displacement_cm=self.displacement_cm,
-            contact=self.contact,
-            table_penetration_cm=self.table_penetration_cm,
-            fingers_in_contact=self.fingers_in_contact,
-        )
-
-    @property
-    def hand_pose(self) -> np.ndarray:
-        return np.asarray(self.hand)[HAND_POSE]
-
-
-# ---------------------------------------------------------------------------- scene sets
-
-
-class DatasetScenes:
-    """The test side of a built dataset's split (View-S2HGD "view" or Object-S2HGD "object").
-
-    max_scenes: keep an evenly spaced subset of at most this many scenes (every object keeps
-    some); None keeps all.
-    """
-
-    has_annotations = True
-
-    def __init__(
-        self, *, root: str | Path, split: str, subset: str = "test", max_scenes: int | None = None
-    ) -> None:
-        from s2hgrasp.data.dataset import S2HGDataset
-
-        if split not in ("view", "object"):
-            raise ValueError(f"--split must be 'view' or 'object', got {split!r}")
-        self.root = Path(root)
-        if not (self.root / "index.json").is_file():
-            raise ValueError(f"{self.root} is not a built dataset (no index.json)")
-        self.split = split
-        self.subset = subset
-        self.dataset = S2HGDataset(root=self.root, split=split, subset=subset)  # type: ignore[arg-type]
-        n = len(self.dataset)
-        if n == 0:
-            raise ValueError(f"{self.root}: the {split} split has no {subset} samples")
-        if max_scenes is not None and max_scenes < 1:
-            raise ValueError(f"max scenes must be positive, got {max_scenes}")
-        if max_scenes is None or max_scenes >= n:
-            self.items = list(range(n))
-        else:
-            self.items = np.unique(np.linspace(0, n - 1, max_scenes).round().astype(int)).tolist()
-        self.max_scenes = max_scenes
-        self._categories = {
-            o["object_id"]: o["category"] for o in self.dataset.store.index["objects"]
-        }
-
-    def __len__(self) -> int:
-        return len(self.items)
-
-    def scene(self, i: int) -> EvalScene:
-        s = self.dataset[self.items[i]]
-        return EvalScene(
-            scene=i,
-            points=s.points.numpy(),
-            point_labels=s.point_labels.numpy(),
-            table_plane=s.table_plane.numpy().astype(np.float64),
-            object_pose=s.object_pose.numpy().astype(np.float64),
-            object_id=s.object_id,
-            category=self._categories.get(s.object_id, ""),
-            pose_id=int(s.pose_id),
-            view_id=int(s.view_id),
-            hand=s.hand.numpy(),
-            sample_index=int(s.index),
-            hand_pool=self._pool(int(s.index)),
-            category_id=int(s.category),
-        )
-
-    def _pool(self, row: int) -> np.ndarray | None:
-        """(P, 61) the stored table-clear grasps of dataset row ``row``, or None."""
-        store = self.dataset.store
-        off = getattr(store, "hand_all_offsets", None)
-        if off is None:
-            return None
-        return np.asarray(store.hand_all[int(off[row]) : int(off[row + 1])], dtype=np.float32)
-
-    def meshes(self, object_ids: set[str]) -> dict[str, Any]:
-        from s2hgrasp.engine.quick_metrics import object_meshes
-
-        return object_meshes(self.dataset.store, object_ids)
-
-    @property
-    def hand_model(self) -> str:
-        """The hand model the dataset's annotations use (its build config's ``hand``)."""
-        return str(self.dataset.store.index.get("config", {}).get("hand", "open"))
-
-    def describe(self) -> dict[str, Any]:
-        return {
-            "kind": "dataset",
-            "root": str(self.root),
-            "split": self.split,
-            "subset": self.subset,
-            "max_scenes": self.max_scenes,
-        }
-
-
-class ObjectFolderScenes:
-    """Single-view test scenes made from a folder of meshes (no annotations).
-
-    objects: the meshes (``load_mesh_folder``); build: a ``BuildConfig`` giving the settle,
-    camera and cloud settings (and ``seed``); poses: resting poses per object; views: camera
-    views per pose, evenly spaced over the build's camera rig. Scene i is (object, pose, view)
-    in that order; it is rendered when asked for and is None when the view is dropped (too few
-    object or table pixels, the builder's rule). Every draw is seeded from (seed, object id,
-    pose, view), so any scene can be rebuilt alone (shards, renders).
-    """
-
-    has_annotations = False
-    hand_model = "open"  # no annotations; unused
-
-    def __init__(
-        self,
-        *,
-        objects: Sequence[Any],
-        build: Any,
-        poses: int,
-        views: int,
-        folder: str | Path | None = None,
-        units: str = "m",
-    ) -> None:
-        if not objects:
-            raise ValueError("the object folder holds no meshes")
-        if poses < 1 or views < 1:
-            raise ValueError("--poses and --views must be at least 1")
-        total = build.cameras.views
-        if views > total:
-            raise ValueError(f"--views {views} exceeds the {total} cameras of the rig")
-        self.objects = list(objects)
-        self.build = build
-        self.poses = poses
-        self.view_ids = np.unique(np.linspace(0, total - 1, views).round().astype(int)).tolist()
-        self.folder = None if folder is None else str(folder)
-        self.units = units
-        self._settled: dict[tuple[int, int], Any] = {}
-
-    def __len__(self) -> int:
-        return len(self.objects) * self.poses * len(self.view_ids)
-
-    def _pose(self, obj_index: int, pose_id: int) -> Any:
-        from s2hgrasp.data.builder import scene_resting_pose
-
-        key = (obj_index, pose_id)
-        if key not in self._settled:
-            obj = self.objects[obj_index]
-            self._settled[key] = scene_resting_pose(obj=obj, pose_id=pose_id, config=self.build)
-        return self._settled[key]
-
-    def scene(self, i: int) -> EvalScene | None:
-        from s2hgrasp.data.builder import render_view, scene_camera_rig, table_plane_in_camera
-        from s2hgrasp.scenes.raycast import SceneRaycaster
-
-        if not 0 <= i < len(self):
-            raise IndexError(f"scene {i} out of range for {len(self)} scenes")
-        per_object = self.poses * len(self.view_ids)
-        obj_index, rest = divmod(i, per_object)
-        pose_id, v = divmod(rest, len(self.view_ids))
-        view_id = self.view_ids[v]
-        obj = self.objects[obj_index]
-        pose = self._pose(obj_index, pose_id)
-        cfg = self.build
-        world = obj.vertices @ pose.rotation.T + pose.translation
-        extrinsic = scene_camera_rig(world_vertices=world, config=cfg).extrinsics[view_id]
-        caster = SceneRaycaster(
-            object_vertices=world,
-            object_faces=obj.faces,
-            table_size=cfg.table_size,
-            nthreads=cfg.raycast_threads,
-        )
-        view = render_view(
-            caster=caster,
-            object_id=obj.object_id,
-            pose_id=pose_id,
-            view_id=view_id,
-            extrinsic=extrinsic,
-            config=cfg,
-        )
-        if view.drop_reason:
-            return None
-        plane = table_plane_in_camera(extrinsic)
-        return EvalScene(
-            scene=i,
-            points=view.points,
-            point_labels=view.labels,
-            table_plane=plane.astype(np.float64),
-            object_pose=extrinsic @ pose.matrix,
-            object_id=obj.object_id,
-            category=obj.category,
-            pose_id=pose_id,
-            view_id=view_id,
-            hand=None,
-        )
-
-    def meshes(self, object_ids: set[str]) -> dict[str, Any]:
-        found = {o.object_id: o for o in self.objects if o.object_id in object_ids}
-        missing = sorted(object_ids - set(found))
-        if missing:
-            raise ValueError(f"objects {missing[:3]} are not in the mesh folder")
-        return found
-
-    def describe(self) -> dict[str, Any]:
-        from s2hgrasp.config import config_to_dict
-
-        return {
-            "kind": "objects",
-            "folder": self.folder,
-            "units": self.units,
-            "poses": self.poses,
-            "views": len(self.view_ids),
-            "build": config_to_dict(self.build),
-        }
-
-
 # ---------------------------------------------------------------------------- models
 
 
 def load_generator(
     path: str | Path, *, device: str = "cpu", overrides: tuple[str, ...] = ()
-) -> tuple[nn.Module, ArchTrainConfig]:
+) -> tuple[nn.Module, TrainConfig]:
     """A grasp generator rebuilt from its checkpoint alone (any arch but "pcn"), eval mode."""
-    from s2hgrasp.engine.checkpoint import load_checkpoint
-
     loaded = load_checkpoint(
         path,
         device=device,
         overrides=overrides,
-        config_cls=ArchTrainConfig,
+        config_cls=TrainConfig,
         build_model=build_from_config,
     )
     model = loaded.model
@@ -491,13 +186,6 @@ def load_generator(
         )
         raise ValueError(f"checkpoint {path} is {refusal}{hint}")
     return model, loaded.cfg
-
-
-def shard_batches(*, num_scenes: int, batch_size: int, shard: tuple[int, int]) -> list[range]:
-    """The batches (ranges of scene positions) that shard (K, N) evaluates."""
-    k, n = shard
-    starts = range(0, num_scenes, batch_size)
-    return [range(s, min(s + batch_size, num_scenes)) for b, s in enumerate(starts) if b % n == k]
 
 
 def _batch_seed(seed: int, batch: int) -> int:
@@ -522,9 +210,6 @@ def per_cloud_diversity(*, hands: np.ndarray, hand: nn.Module) -> list[Any]:
     hands: (S, D, 61) float, camera frame; hand: the hand layer (for the wrist joint J0(β)).
     Returns S ``s2hgrasp.metrics.CloudDiversity``, wrists J0(β) + T in metres.
     """
-    from s2hgrasp.hand.params import BETAS, GLOBAL_ORIENT, TRANSL
-    from s2hgrasp.metrics import cloud_diversity
-
     S, D = hands.shape[:2]
     if S == 0:
         return []
@@ -592,13 +277,7 @@ def _score(
             pose_id=s.pose_id,
             view_id=s.view_id,
             sample_index=s.sample_index,
-            penetration_depth_cm=m.penetration_depth_cm,
-            penetration_volume_cm3=m.penetration_volume_cm3,
-            intersection_volume_cm3=m.intersection_volume_cm3,
-            displacement_cm=m.displacement_cm,
-            contact=m.contact,
-            table_penetration_cm=m.table_penetration_cm,
-            fingers_in_contact=m.fingers_in_contact,
+            metrics=m,
             hand=flat[j].astype(np.float32),
         )
         for j, (s, m) in enumerate(zip(rep, results, strict=True))
@@ -669,8 +348,6 @@ def evaluate_model(
     ``options.sampling``). perception: a ``s2hgrasp.metrics.perception.PerceptionCollector``
     given each batch's completion and category logits (None: not scored).
     """
-    from s2hgrasp.engine.distributed import resolve_device
-
     options.validate()
     sampling = options.sampling if sampling is None else sampling
     sampling.validate()
@@ -768,16 +445,6 @@ def evaluate_annotations(
     return records
 
 
-def badness(record: GraspRecord) -> float:
-    """Ranking of best / worst cases: penetration volume (cm³) + displacement (cm), plus 10
-    for a grasp that does not touch the object (missing metrics count as 0)."""
-    vol = record.penetration_volume_cm3 or 0.0
-    disp = record.displacement_cm or 0.0
-    miss = 10.0 if record.contact is False else 0.0
-    value = vol + disp + miss
-    return value if math.isfinite(value) else math.inf
-
-
 # ---------------------------------------------------------------------------- the whole run
 
 
@@ -788,54 +455,8 @@ class EvalRun:
 
     records: list[GraspRecord]
     shard_csv: Path | None
-    report: Any  # s2hgrasp.engine.report.ReportFiles, or None while shards are missing
+    report: report.ReportFiles | None  # None while shards are missing
     methods: list[str]
-
-
-def open_scene_set(description: dict[str, Any]) -> SceneSet:
-    """Rebuild a scene set from its ``describe()`` (the merge step renders from it)."""
-    kind = description.get("kind")
-    if kind == "dataset":
-        return DatasetScenes(
-            root=description["root"],
-            split=description["split"],
-            subset=description.get("subset", "test"),
-            max_scenes=description.get("max_scenes"),
-        )
-    if kind == "objects":
-        return object_folder_scenes(
-            folder=description["folder"],
-            poses=int(description["poses"]),
-            views=int(description["views"]),
-            build=description.get("build"),
-            units=description.get("units", "m"),
-        )
-    raise ValueError(f"unknown scene set kind {kind!r}")
-
-
-def object_folder_scenes(
-    *,
-    folder: str | Path,
-    poses: int = 2,
-    views: int = 3,
-    build: Any = None,
-    units: str = "m",
-) -> ObjectFolderScenes:
-    """Scenes of every mesh under ``folder`` (``load_mesh_folder`` layout: one sub-folder per
-    category). build: a ``BuildConfig``, its dict, or None (the builder's defaults)."""
-    from s2hgrasp.data.config import BuildConfig
-    from s2hgrasp.engine.config import config_from_dict
-    from s2hgrasp.objects import load_mesh_folder
-
-    if build is None:
-        build = BuildConfig()
-    elif isinstance(build, dict):
-        build = config_from_dict(BuildConfig, build)
-    build.validate()
-    objs = load_mesh_folder(folder, units=units)
-    return ObjectFolderScenes(
-        objects=objs, build=build, poses=poses, views=views, folder=folder, units=units
-    )
 
 
 _MODE_SUFFIX = {"guided": " + guidance", "refined": " + guidance + refinement"}
@@ -852,8 +473,6 @@ def _unique_names(names: list[str]) -> list[str]:
 
 
 def _load_hand(name: str) -> nn.Module:
-    from s2hgrasp.hand import load_hand
-
     return load_hand("open" if name == "open" else Path(name))
 
 
@@ -871,18 +490,14 @@ def run_evaluation(
 ) -> EvalRun:
     """Evaluate every checkpoint (plus the annotations as "GT") on this shard of ``scene_set``.
 
-    One shard (N = 1): the report is written to ``out_dir`` (``s2hgrasp.engine.report``).
+    One shard (N = 1): the report is written to ``out_dir`` (``s2hgrasp.evaluation.report``).
     N > 1: the shard's records go to ``out_dir/shards/``; the shard that finds every shard
     done merges them and writes the report (as the dataset builder does).
     checkpoints: paths, each optionally ``PATH@MODE`` to score it with guidance MODE
     (:func:`split_method_spec`). names: column names (default: each checkpoint's ``run.name``,
     plus " + guidance" / " + guidance + refinement" for a mode suffix). roles: role -> column
-    name for the target checks (``s2hgrasp.engine.report.check_targets``).
+    name for the target checks (``s2hgrasp.evaluation.report.check_targets``).
     """
-    from s2hgrasp.config import config_to_dict
-    from s2hgrasp.engine import report
-    from s2hgrasp.metrics import perception
-
     options.validate()
     if not checkpoints:
         raise ValueError("give at least one --checkpoint")
@@ -949,12 +564,10 @@ def run_evaluation(
         perception.write_perception_json(
             perception.perception_shard_path(out_dir, options.shard), scene_perception
         )
-        shard_csv = report.write_records_csv(report.shard_csv_path(out_dir, options.shard), records)
-        from s2hgrasp.io import atomic_write_text
-
-        atomic_write_text(report.shard_meta_path(out_dir), json_dumps(meta))
+        shard_csv = write_records_csv(shard_csv_path(out_dir, options.shard), records)
+        atomic_write_text(shard_meta_path(out_dir), json_dumps(meta))
         try:
-            merged, meta = report.merge_shards(out_dir)
+            merged, meta = merge_shards(out_dir)
         except ValueError:  # other shards still missing: the last one to finish merges
             return EvalRun(
                 records=records, shard_csv=shard_csv, report=None, methods=meta["methods"]
@@ -977,8 +590,6 @@ def run_evaluation(
 
 
 def json_dumps(data: Any) -> str:
-    import json
-
     return json.dumps(data, indent=2) + "\n"
 
 
@@ -987,10 +598,7 @@ def merge_evaluation(*, out_dir: str | Path, renders: int = 3) -> Any:
 
     Renders load each method's hand model from the checkpoints named in the shards' meta.
     """
-    from s2hgrasp.engine import report
-    from s2hgrasp.metrics.perception import merge_perception_shards
-
-    records, meta = report.merge_shards(out_dir)
+    records, meta = merge_shards(out_dir)
     hands: dict[str, nn.Module] = {}
     scene_set = None
     if renders > 0:
@@ -1008,7 +616,7 @@ def merge_evaluation(*, out_dir: str | Path, renders: int = 3) -> Any:
         hands=hands,
         renders=renders,
         roles=meta.get("roles") or None,
-        perception=merge_perception_shards(out_dir, int(meta["num_shards"])),
+        perception=perception.merge_perception_shards(out_dir, int(meta["num_shards"])),
     )
 
 
@@ -1032,9 +640,6 @@ def run_evaluation_cli(
 ) -> EvalRun:
     """``scripts/eval.py``: pick the scene set (a split of a built dataset, or ``objects``),
     the output folder, and call :func:`run_evaluation`."""
-    from s2hgrasp.config import load_config
-    from s2hgrasp.data.config import BuildConfig
-
     if not checkpoints:
         raise ValueError("give at least one --checkpoint")
     if (split is None) == (objects is None):

@@ -10,7 +10,9 @@ import pytest
 import torch
 
 from s2hgrasp.config import load_config
-from s2hgrasp.engine.benchmark import (
+from s2hgrasp.engine.checkpoint import CHECKPOINT_FORMAT
+from s2hgrasp.engine.config import TrainConfig
+from s2hgrasp.evaluation.benchmark import (
     SMALL_BENCHMARK,
     Training,
     eval_command,
@@ -18,8 +20,6 @@ from s2hgrasp.engine.benchmark import (
     run_trainings,
     training_done,
 )
-from s2hgrasp.engine.checkpoint import CHECKPOINT_FORMAT
-from s2hgrasp.engine.config import TrainConfig
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -50,9 +50,9 @@ def test_object_columns_use_the_object_split_weights_and_one_pcn():
     pcn = _cfg("configs/small/pcn_object.yaml")
     for cfg in (ours, gc, pcn_gc, pcn_dg, pcn):
         assert cfg.data.split == "object" and cfg.schedule == ours.schedule
-    assert (ours.model.loss.param, ours.model.loss.penetration) == (250.0, 2.0e5)
+    assert (ours.model.loss.param, ours.model.loss.penetration) == (250.0, 20.0)
     w = gc.baseline.graspcvae.loss
-    assert (w.param, w.penetration) == (250.0, 2.0e5)
+    assert (w.param, w.penetration) == (250.0, 20.0)
     assert pcn.arch == "pcn" and (pcn_gc.arch, pcn_dg.arch) == ("pcn_gc", "pcn_dg")
     pcn_ckpt = Path(pcn.run.out_dir) / pcn.run.name / "ckpt_last.pt"
     assert pcn_gc.init_from == pcn_ckpt and pcn_dg.init_from == pcn_ckpt

@@ -27,16 +27,11 @@ from s2hgrasp.data.builder import build_dataset
 from s2hgrasp.data.config import BuildConfig
 from s2hgrasp.data.dataset import S2HGDataset
 from s2hgrasp.engine.checkpoint import TrainState, save_checkpoint
-from s2hgrasp.engine.evaluate import (
-    GT_METHOD,
-    ArchTrainConfig,
-    DatasetScenes,
-    EvalOptions,
-    object_folder_scenes,
-    run_evaluation,
-    shard_batches,
-)
-from s2hgrasp.engine.report import TABLE_ROWS, read_records_csv, records_csv
+from s2hgrasp.engine.config import TrainConfig
+from s2hgrasp.evaluation.records import GT_METHOD, read_records_csv, records_csv
+from s2hgrasp.evaluation.report import TABLE_ROWS
+from s2hgrasp.evaluation.run import EvalOptions, run_evaluation
+from s2hgrasp.evaluation.scenes import DatasetScenes, object_folder_scenes, shard_batches
 from s2hgrasp.grasps.io import GraspSet, grasp_path, save_grasps
 from s2hgrasp.guidance.config import GuidanceConfig
 from s2hgrasp.hand import load_hand
@@ -135,7 +130,7 @@ def small_baselines() -> BaselineConfig:
 
 def _checkpoint(folder: Path, *, arch: str, name: str, seed: int = 0) -> Path:
     torch.manual_seed(seed)
-    cfg = ArchTrainConfig(arch=arch, model=small_model_config(), baseline=small_baselines())
+    cfg = TrainConfig(arch=arch, model=small_model_config(), baseline=small_baselines())
     cfg.run.name = name
     model = build_from_config(cfg)
     path = folder / f"{name}.pt"
@@ -188,9 +183,9 @@ def test_every_output_is_written(full_run):
     assert {r.method for r in records} == {GT_METHOD, "gc", "ours"}
     renders = sorted(p.name for p in (out / "renders").glob("*.png"))
     assert len(renders) == 3 * 2  # best + worst per method
-    for r in records:
-        assert r.penetration_depth_cm is not None and r.displacement_cm is not None
-        assert r.contact is not None and r.table_penetration_cm is not None
+    for m in (r.metrics for r in records):
+        assert m.penetration_depth_cm is not None and m.displacement_cm is not None
+        assert m.contact is not None and m.table_penetration_cm is not None
 
 
 def test_table_has_every_row_and_column(full_run):
@@ -347,8 +342,8 @@ def test_cli_bad_input_is_one_line(tmp_path):
     assert "does not exist" in proc.stderr
 
 
-def _fit_config(*, arch: str, root: Path, out: Path, name: str) -> ArchTrainConfig:
-    cfg = ArchTrainConfig(arch=arch, model=small_model_config(), baseline=small_baselines())
+def _fit_config(*, arch: str, root: Path, out: Path, name: str) -> TrainConfig:
+    cfg = TrainConfig(arch=arch, model=small_model_config(), baseline=small_baselines())
     cfg.data.root = root
     cfg.data.batch_size = 4
     cfg.schedule.max_steps = 2
@@ -365,9 +360,9 @@ def test_baselines_train_with_the_engine_and_evaluate(tiny_root, tmp_path):
     from s2hgrasp.data.dataset import collate_samples
     from s2hgrasp.engine.checkpoint import load_matching_weights, read_checkpoint
     from s2hgrasp.engine.distributed import DistEnv
-    from s2hgrasp.engine.evaluate import load_generator
     from s2hgrasp.engine.quick_metrics import QuickGraspMetrics
     from s2hgrasp.engine.train import fit
+    from s2hgrasp.evaluation.run import load_generator
     from s2hgrasp.models.baselines import init_weights_for
 
     train_set = S2HGDataset(root=tiny_root, split="view", subset="train")
@@ -420,7 +415,7 @@ BASELINE_CONFIGS = {
 
 @pytest.mark.parametrize("name", sorted(BASELINE_CONFIGS))
 def test_baseline_configs_load_and_build(name, hand):
-    cfg = load_config(ArchTrainConfig, REPO / "configs" / name)
+    cfg = load_config(TrainConfig, REPO / "configs" / name)
     arch, split = BASELINE_CONFIGS[name]
     assert (cfg.arch, cfg.data.split) == (arch, split)
     assert cfg.run.name == name.removesuffix(".yaml")
@@ -435,7 +430,7 @@ def test_baseline_configs_load_and_build(name, hand):
 
 
 def _summary(method: str, *, vol: float, disp: float, contact: float, axis: float, angle: float):
-    from s2hgrasp.engine.report import MethodSummary
+    from s2hgrasp.evaluation.report import MethodSummary
 
     nan = float("nan")
     return MethodSummary(
@@ -455,7 +450,7 @@ def _summary(method: str, *, vol: float, disp: float, contact: float, axis: floa
 
 
 def test_target_checks_follow_the_issue():
-    from s2hgrasp.engine.report import check_targets, targets_markdown
+    from s2hgrasp.evaluation.report import check_targets, targets_markdown
 
     s = {
         "Ours": _summary("Ours", vol=5.0, disp=2.8, contact=99.0, axis=0.012, angle=0.05),
@@ -482,8 +477,8 @@ def test_per_cloud_diversity_measures_the_drawn_grasps(full_run, checkpoints, ha
     """The D = 8 draws of each scene are redrawn with the batch's seed: the scored grasps are
     their first K, and the per-cloud numbers equal ``cloud_diversity`` with the wrist taken
     from the skinned hand (an independent path to J0(β) + T)."""
-    from s2hgrasp.engine.evaluate import _batch_seed, load_generator, shard_scenes
-    from s2hgrasp.engine.report import TABLE_ROWS
+    from s2hgrasp.evaluation.report import TABLE_ROWS
+    from s2hgrasp.evaluation.run import _batch_seed, load_generator, shard_scenes
     from s2hgrasp.hand.params import GLOBAL_ORIENT
     from s2hgrasp.metrics import cloud_diversity
     from s2hgrasp.sampling import sample_grasps
@@ -565,7 +560,7 @@ def test_gt_per_cloud_diversity_is_the_stored_pools(tiny_root, hand):
     at 0, 0.1 x, 0.1 y, 0 (relative)."""
     from scipy.spatial.transform import Rotation
 
-    from s2hgrasp.engine.evaluate import evaluate_annotations
+    from s2hgrasp.evaluation.run import evaluate_annotations
 
     scenes = DatasetScenes(root=tiny_root, split="view", max_scenes=2)
     real = scenes.scene
@@ -598,8 +593,8 @@ def test_gt_per_cloud_diversity_is_the_stored_pools(tiny_root, hand):
 
 def test_without_diversity_samples_sampling_is_as_before(checkpoints, tiny_root):
     """D <= K: K draws, exactly those of sampling K grasps; no per-cloud numbers, no crash."""
-    from s2hgrasp.engine.evaluate import _batch_seed, evaluate_model, load_generator
-    from s2hgrasp.engine.report import summarize_records, table_markdown
+    from s2hgrasp.evaluation.report import summarize_records, table_markdown
+    from s2hgrasp.evaluation.run import _batch_seed, evaluate_model, load_generator
     from s2hgrasp.sampling import sample_grasps
 
     scenes = DatasetScenes(root=tiny_root, split="view", max_scenes=2)

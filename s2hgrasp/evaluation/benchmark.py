@@ -39,7 +39,7 @@ ROOT = Path(__file__).resolve().parents[2]
 class Row:
     """One column of a benchmark table: its name, its training config and its target role
     (``ours``, ``gc``, ``no_gp``, ``pcn_gc``, ``pcn_dg`` or None; see
-    ``s2hgrasp.engine.report.check_targets``). needs: configs to train before this one."""
+    ``s2hgrasp.evaluation.report.check_targets``). needs: configs to train before this one."""
 
     name: str
     config: str

@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from s2hgrasp.engine.evaluate import GraspRecord
-from s2hgrasp.engine.report import CSV_COLUMNS, read_records_csv, records_csv, summarize_records
-from s2hgrasp.metrics import CloudDiversity
+from s2hgrasp.evaluation.records import CSV_COLUMNS, GraspRecord, read_records_csv, records_csv
+from s2hgrasp.evaluation.report import summarize_records
+from s2hgrasp.metrics import CloudDiversity, GraspMetrics
 
 
 def _record(scene: int, grasp: int) -> GraspRecord:
@@ -20,12 +20,15 @@ def _record(scene: int, grasp: int) -> GraspRecord:
         pose_id=0,
         view_id=1,
         sample_index=scene,
-        penetration_depth_cm=0.5,
-        penetration_volume_cm3=None,
-        intersection_volume_cm3=None,
-        displacement_cm=None,
-        contact=True,
-        table_penetration_cm=None,
+        metrics=GraspMetrics(
+            penetration_depth_cm=0.5,
+            penetration_volume_cm3=None,
+            intersection_volume_cm3=None,
+            displacement_cm=None,
+            contact=True,
+            table_penetration_cm=None,
+            fingers_in_contact=None,
+        ),
         hand=np.zeros(61, dtype=np.float32),
     )
 
@@ -51,5 +54,5 @@ def test_cloud_fields_round_trip_and_old_csv_reads(tmp_path):
     old.write_text("\n".join(lines) + "\n")
     back = read_records_csv(old)
     assert [r.cloud_samples for r in back] == [None] * 3
-    assert [r.penetration_depth_cm for r in back] == [0.5] * 3
+    assert [r.metrics.penetration_depth_cm for r in back] == [0.5] * 3
     assert summarize_records("ours", back).num_clouds == 0

@@ -1,5 +1,6 @@
-"""Evaluation outputs: per-grasp CSV, summary JSON, the paper's Table 1 in Markdown, the
-per-category breakdown, shard merging, and renders of the best and worst cases.
+"""Evaluation outputs: the per-grasp CSV (``s2hgrasp.evaluation.records``), summary JSON, the
+paper's Table 1 in Markdown, the per-category breakdown, the benchmark's target checks, and
+renders of the best and worst cases.
 
 Numbers follow the metric protocol of docs/design.md: penetration depth (cm) and GraspTTA
 voxel penetration volume (cm³), simulation displacement mean and standard deviation (cm; the paper's
@@ -8,7 +9,7 @@ voxel penetration volume (cm³), simulation displacement mean and standard devia
 intersection volume of the two meshes and the table penetration. Means are over the grasps
 that have the metric; diversity is over all grasps of a method (all scenes, all K).
 
-Per-cloud diversity (``s2hgrasp.engine.evaluate``: D grasps drawn per scene, 8 by default):
+Per-cloud diversity (``s2hgrasp.evaluation.run``: D grasps drawn per scene, 8 by default):
 the means over clouds of the wrist spread (cm), the mean pairwise rotation angle (degrees),
 σ²_axis / σ²_angle within the cloud (×10⁻²) and the number of distinct grasps (2 cm / 30°,
 complete linkage), and the share of clouds with at least 3 distinct grasps. NaN ("–") when
@@ -21,9 +22,7 @@ when the scenes carry annotations.
 
 from __future__ import annotations
 
-import csv
 import dataclasses
-import io
 import json
 import math
 from collections.abc import Sequence
@@ -31,11 +30,29 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import torch
 
-from s2hgrasp.engine.evaluate import GT_METHOD, GraspRecord, badness
-from s2hgrasp.hand.params import HAND_DIM
+from s2hgrasp.evaluation.records import (
+    GT_METHOD,
+    GraspRecord,
+    badness,
+    methods_in_order,
+    sort_records,
+    write_records_csv,
+)
 from s2hgrasp.io import atomic_write_text
 from s2hgrasp.metrics import diversity, summarize
+from s2hgrasp.metrics.diversity import MIN_DISTINCT
+from s2hgrasp.metrics.perception import perception_outputs
+from s2hgrasp.viz.render import (
+    SKIN_RGBA,
+    RenderMesh,
+    RenderPoints,
+    View,
+    render_meshes,
+    save_png,
+)
+from s2hgrasp.viz.tradeoff import plot_tradeoff
 
 __all__ = [
     "MethodSummary",
@@ -44,44 +61,14 @@ __all__ = [
     "TargetCheck",
     "category_table_markdown",
     "check_targets",
-    "merge_shards",
-    "read_records_csv",
-    "records_csv",
     "render_cases",
     "summarize_all",
     "summarize_by_category",
     "summarize_records",
     "table_markdown",
     "targets_markdown",
-    "write_records_csv",
     "write_report",
 ]
-
-_METRIC_FIELDS = (
-    "penetration_depth_cm",
-    "penetration_volume_cm3",
-    "intersection_volume_cm3",
-    "displacement_cm",
-    "contact",
-    "table_penetration_cm",
-    "fingers_in_contact",
-    "sample_seconds",
-)
-# Per-cloud diversity, on the record of each scene's grasp 0 (GraspRecord.cloud_*).
-_CLOUD_FIELDS = (
-    "cloud_samples",
-    "cloud_wrist_spread_cm",
-    "cloud_rotation_deg",
-    "cloud_axis_var",
-    "cloud_angle_var",
-    "cloud_distinct",
-)
-_KEY_FIELDS = ("method", "scene", "grasp", "object_id", "category", "pose_id", "view_id",
-               "sample_index")  # fmt: skip
-HAND_COLUMNS = tuple(f"hand_{i:02d}" for i in range(HAND_DIM))
-CSV_COLUMNS = (*_KEY_FIELDS, *_METRIC_FIELDS, *_CLOUD_FIELDS, *HAND_COLUMNS)
-# Before per-cloud diversity; still read (the cloud_* fields stay empty).
-_CSV_COLUMNS_NO_CLOUD = (*_KEY_FIELDS, *_METRIC_FIELDS, *HAND_COLUMNS)
 
 
 @dataclasses.dataclass
@@ -123,8 +110,6 @@ class MethodSummary:
 def _cloud_summary(records: Sequence[GraspRecord]) -> dict[str, Any]:
     """The cloud_* fields of :class:`MethodSummary`: means over the records that carry them
     (one per cloud)."""
-    from s2hgrasp.metrics.diversity import MIN_DISTINCT
-
     mine = [r for r in records if r.cloud_samples is not None and r.cloud_distinct is not None]
     if not mine:
         return {}
@@ -149,10 +134,10 @@ def summarize_records(method: str, records: Sequence[GraspRecord]) -> MethodSumm
     """The table numbers of ``records`` (all of one method)."""
     if not records:
         raise ValueError(f"no grasps to summarize for {method}")
-    s = summarize([r.metrics() for r in records])
+    s = summarize([r.metrics for r in records])
     div = diversity(hand_pose=np.stack([r.hand_pose for r in records]))
-    fingers = [r.fingers_in_contact for r in records if r.fingers_in_contact is not None]
-    table = [r.table_penetration_cm for r in records if r.table_penetration_cm is not None]
+    fingers = [f for r in records if (f := r.metrics.fingers_in_contact) is not None]
+    table = [t for r in records if (t := r.metrics.table_penetration_cm) is not None]
     seconds = [r.sample_seconds for r in records if r.sample_seconds is not None]
     return MethodSummary(
         method=method,
@@ -176,12 +161,6 @@ def summarize_records(method: str, records: Sequence[GraspRecord]) -> MethodSumm
         diversity_angle_var=div.angle_var,
         **_cloud_summary(records),
     )
-
-
-def methods_in_order(records: Sequence[GraspRecord]) -> list[str]:
-    """Methods in first-seen order, "GT" first."""
-    seen = list(dict.fromkeys(r.method for r in records))
-    return sorted(seen, key=lambda m: (m != GT_METHOD, seen.index(m)))
 
 
 def summarize_all(records: Sequence[GraspRecord]) -> dict[str, MethodSummary]:
@@ -273,99 +252,6 @@ def category_table_markdown(by_category: dict[str, dict[str, MethodSummary]]) ->
     return "\n".join(out)
 
 
-# ---------------------------------------------------------------------------- CSV
-
-
-def _fmt(value: Any) -> str:
-    if value is None:
-        return ""
-    if isinstance(value, (bool, np.bool_)):
-        return "1" if value else "0"
-    if isinstance(value, float):
-        return repr(value)
-    return str(value)
-
-
-def records_csv(records: Sequence[GraspRecord]) -> str:
-    """The per-grasp CSV text (header ``CSV_COLUMNS``; empty cells: not computed)."""
-    buf = io.StringIO()
-    writer = csv.writer(buf, lineterminator="\n")
-    writer.writerow(CSV_COLUMNS)
-    for r in records:
-        row = [_fmt(getattr(r, k)) for k in (*_KEY_FIELDS, *_METRIC_FIELDS, *_CLOUD_FIELDS)]
-        row += [repr(float(x)) for x in np.asarray(r.hand, dtype=np.float32)]
-        writer.writerow(row)
-    return buf.getvalue()
-
-
-def write_records_csv(path: str | Path, records: Sequence[GraspRecord]) -> Path:
-    """Write the per-grasp CSV atomically."""
-    atomic_write_text(path, records_csv(records))
-    return Path(path)
-
-
-def _opt_float(text: str) -> float | None:
-    return None if text == "" else float(text)
-
-
-def _opt_int(text: str | None) -> int | None:
-    return None if text is None or text == "" else int(text)
-
-
-def _cloud_fields(row: dict[str, str]) -> dict[str, Any]:
-    """The cloud_* fields of a CSV row (None when empty or when the CSV predates them)."""
-    ints = ("cloud_samples", "cloud_distinct")
-    return {k: (_opt_int if k in ints else _opt_float)(row.get(k) or "") for k in _CLOUD_FIELDS}
-
-
-def read_records_csv(path: str | Path) -> list[GraspRecord]:
-    """Read a per-grasp CSV written by :func:`write_records_csv` (one-line ValueError if not)."""
-    path = Path(path)
-    if not path.is_file():
-        raise ValueError(f"grasp CSV {path} does not exist")
-    with path.open(newline="") as fh:
-        reader = csv.DictReader(fh)
-        header = tuple(reader.fieldnames or ())
-        if header not in (CSV_COLUMNS, _CSV_COLUMNS_NO_CLOUD):
-            raise ValueError(f"{path} is not an s2hgrasp evaluation CSV (unexpected header)")
-        out = []
-        try:
-            for row in reader:
-                out.append(
-                    GraspRecord(
-                        method=row["method"],
-                        scene=int(row["scene"]),
-                        grasp=int(row["grasp"]),
-                        object_id=row["object_id"],
-                        category=row["category"],
-                        pose_id=int(row["pose_id"]),
-                        view_id=int(row["view_id"]),
-                        sample_index=int(row["sample_index"]),
-                        penetration_depth_cm=_opt_float(row["penetration_depth_cm"]),
-                        penetration_volume_cm3=_opt_float(row["penetration_volume_cm3"]),
-                        intersection_volume_cm3=_opt_float(row["intersection_volume_cm3"]),
-                        displacement_cm=_opt_float(row["displacement_cm"]),
-                        contact=None if row["contact"] == "" else row["contact"] == "1",
-                        table_penetration_cm=_opt_float(row["table_penetration_cm"]),
-                        fingers_in_contact=None
-                        if row["fingers_in_contact"] == ""
-                        else int(row["fingers_in_contact"]),
-                        sample_seconds=_opt_float(row["sample_seconds"]),
-                        **_cloud_fields(row),
-                        hand=np.array([float(row[c]) for c in HAND_COLUMNS], dtype=np.float32),
-                    )
-                )
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"{path}: bad row {reader.line_num}: {exc}") from None
-    return out
-
-
-def sort_records(records: Sequence[GraspRecord]) -> list[GraspRecord]:
-    """Table order of methods, then scene, then grasp (the unsharded order)."""
-    order = {m: i for i, m in enumerate(methods_in_order(records))}
-    return sorted(records, key=lambda r: (order[r.method], r.scene, r.grasp))
-
-
 # ---------------------------------------------------------------------------- files
 
 
@@ -437,8 +323,6 @@ def write_report(
         atomic_write_text(out / "targets.md", targets_markdown(checks))
     perception_path = None
     if perception:
-        from s2hgrasp.metrics.perception import perception_outputs
-
         block = perception_outputs(perception)
         summary["perception"] = block.summary
         perception_path = out / "perception.md"
@@ -447,8 +331,6 @@ def write_report(
     atomic_write_text(json_path, json.dumps(_json_safe(summary), indent=2) + "\n")
     plot_path = None
     if plot:
-        from s2hgrasp.viz.tradeoff import plot_tradeoff
-
         plot_path = plot_tradeoff(
             summaries=summaries, by_category=by_cat, path=out / "tradeoff.png"
         )
@@ -488,17 +370,6 @@ def render_cases(
     """PNG renders of each method's ``count`` best and worst grasps (ranking: ``badness``):
     the hand (skin), the object mesh placed in the scene (blue), the input cloud (object points
     red, table points grey), seen from the scene's camera."""
-    import torch
-
-    from s2hgrasp.viz.render import (
-        SKIN_RGBA,
-        RenderMesh,
-        RenderPoints,
-        View,
-        render_meshes,
-        save_png,
-    )
-
     out = Path(out_dir)
     paths: list[Path] = []
     direction = (0.25, -0.35, -1.0)  # camera frame: from the target back toward the sensor
@@ -549,37 +420,6 @@ def render_cases(
             name = f"{_safe(method)}_{kind}_{rank}_scene{r.scene}_g{r.grasp}.png"
             paths.append(save_png(image=image, path=out / name))
     return paths
-
-
-# ---------------------------------------------------------------------------- shards
-
-
-def shard_csv_path(out_dir: str | Path, shard: tuple[int, int]) -> Path:
-    k, n = shard
-    return Path(out_dir) / "shards" / f"shard_{k:03d}_of_{n:03d}.csv"
-
-
-def shard_meta_path(out_dir: str | Path) -> Path:
-    return Path(out_dir) / "shards" / "meta.json"
-
-
-def merge_shards(out_dir: str | Path) -> tuple[list[GraspRecord], dict[str, Any]]:
-    """All shards' records (in the unsharded order) and the run's meta; a one-line ValueError
-    naming the missing shards when some have not finished."""
-    meta_path = shard_meta_path(out_dir)
-    if not meta_path.is_file():
-        raise ValueError(f"{out_dir}: no shards/meta.json (run the shards first)")
-    meta = json.loads(meta_path.read_text())
-    n = int(meta["num_shards"])
-    missing = [k for k in range(n) if not shard_csv_path(out_dir, (k, n)).is_file()]
-    if missing:
-        raise ValueError(f"{out_dir}: shards {missing[:8]} of {n} have not finished")
-    records: list[GraspRecord] = []
-    for k in range(n):
-        records += read_records_csv(shard_csv_path(out_dir, (k, n)))
-    if not records:
-        raise ValueError(f"{out_dir}: the shards hold no grasps")
-    return sort_records(records), meta
 
 
 # ---------------------------------------------------------------------------- targets
