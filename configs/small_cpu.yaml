@@ -4,11 +4,6 @@
 # The "ours / View" row of the small CPU benchmark (configs/small/ holds the other rows):
 #   python scripts/build_dataset.py --config configs/data/small.yaml
 #   python scripts/train.py --config configs/small_cpu.yaml
-#
-# λ_pe is the paper's 15 times 10^4. The paper's L_penetr is a mean squared distance; in metres
-# a 1 cm penetration gives 1e-4 m², so with λ_pe = 15 the term was 1e-5 of the total loss in our
-# first run (runs/small_cpu of session 1: penetration depth 1.60 cm against the ground truth's
-# 0.06). Scaling by 10^4 is the same as measuring L_penetr in cm² with the paper's weight.
 _base_: s2hgrasp_view.yaml
 init_from: null
 data:
@@ -34,8 +29,6 @@ model:
     hand_vertices: 32
   perception:
     num_coarse: 128
-  loss:
-    penetration: 1.5e+5
 optim:
   lr: 5.0e-4
 schedule:

@@ -163,11 +163,16 @@ def load_config(
 ) -> T:
     """Build ``cls`` from its defaults, the YAML file at ``path`` and ``overrides``.
 
-    A YAML file may name ``_base_: other.yaml`` (relative to itself) to inherit from.
+    A YAML file may name ``_base_: other.yaml`` (relative to itself) to inherit from. A class
+    with an ``upgrade_dict`` classmethod gets the file's dict first (a config saved by an older
+    version, brought up to date), then the overrides apply.
     """
     data: dict[str, Any] = {}
     if path is not None:
         data = _read_yaml(Path(path))
+        upgrade = getattr(cls, "upgrade_dict", None)
+        if upgrade is not None:
+            data = upgrade(data)
     apply_overrides(data, overrides)
     return from_dict(cls, data)
 

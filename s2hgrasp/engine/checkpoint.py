@@ -239,10 +239,10 @@ def check_resumable(ckpt: Checkpoint, *, path: str | Path, config: Any) -> None:
     if not isinstance(config, dict):
         # Through the dataclass, so that a field added since the checkpoint (with its default)
         # is not a difference; a stored key the schema no longer has stays visible.
-        from s2hgrasp.config import from_dict
+        from s2hgrasp.engine.config import config_from_dict
 
         try:
-            stored = config_to_dict(from_dict(type(config), ckpt.config))
+            stored = config_to_dict(config_from_dict(type(config), ckpt.config))
         except ConfigError:
             pass
     theirs, ours = {}, {}

@@ -9,6 +9,15 @@ The training loop itself (``s2hgrasp.engine.train.fit``) needs only the sections
 ``optim``, ``schedule`` and ``run``; it is typed against :class:`EngineSections` so that a test
 can drive it with a tiny model and its own config dataclass carrying the same sections.
 ``TrainConfig`` adds the S2HGrasp model config, the stage and the GSP initialisation.
+
+Saved configs (a run's ``config.yaml``, the config inside every checkpoint) carry
+``config_version``. Version 1, the configs saved before the field existed, weighed the
+penetration loss L_penetr in m², so the small configs stated λ_pe = 15 × 10⁴ = 1.5e5 (20 × 10⁴
+on Object-S2HGD) to give it the paper's effect; version 2 measures L_penetr in cm², where the
+paper's λ_pe = 15 / 20 is that same weight. :func:`upgrade_train_config` reads a version-1
+dict as version 2 with the same effective weights, so old checkpoints train, resume and
+validate as before; ``configs/s2hgrasp_view.yaml``, the base of every training config, states
+version 2.
 """
 
 from __future__ import annotations
@@ -17,7 +26,9 @@ import dataclasses
 from pathlib import Path
 from typing import Any, Literal, Protocol
 
+from s2hgrasp.config import ConfigError
 from s2hgrasp.models.baselines import Arch, BaselineConfig
+from s2hgrasp.models.losses import M2_TO_CM2
 from s2hgrasp.models.s2hgrasp_net import S2HGraspConfig
 
 Stage = Literal["gsp_pretrain", "full"]
@@ -136,6 +147,7 @@ class TrainConfig:
     pre-trained GSP checkpoint (``init_from``), whose encoder and GSP weights are copied.
     """
 
+    config_version: int = 2  # CONFIG_VERSION (module docstring)
     stage: Stage = "full"
     init_from: Path | None = None
     # arch: which network (S2HGrasp or a baseline of s2hgrasp.models.baselines); baseline: sizes.
@@ -147,6 +159,59 @@ class TrainConfig:
     schedule: ScheduleConfig = dataclasses.field(default_factory=ScheduleConfig)
     run: RunConfig = dataclasses.field(default_factory=RunConfig)
 
+    @classmethod
+    def upgrade_dict(cls, data: dict[str, Any]) -> dict[str, Any]:
+        """A saved config dict of any version as this version (``upgrade_train_config``)."""
+        return upgrade_train_config(data)
+
+
+CONFIG_VERSION = 2
+
+# arch -> the λ_pe sections its training uses (``s2hgrasp.models.baselines.build_arch``).
+_PENETRATION_WEIGHTS: dict[str, tuple[tuple[str, ...], ...]] = {
+    "s2hgrasp": (("model", "loss"),),
+    "pcn_dg": (("model", "loss"),),
+    "graspcvae": (("baseline", "graspcvae", "loss"),),
+    "pcn_gc": (("baseline", "graspcvae", "loss"),),
+    "pcn": (),
+}
+_ALL_PENETRATION_WEIGHTS = (("model", "loss"), ("baseline", "graspcvae", "loss"))
+_OLD_DEFAULT_PENETRATION = 15.0  # LossWeights / GraspCVAELossWeights, version 1 and 2
+
+
+def upgrade_train_config(data: dict[str, Any]) -> dict[str, Any]:
+    """``data`` (a TrainConfig as a nested dict, as saved) as version ``CONFIG_VERSION``.
+
+    No ``config_version``: version 1, λ_pe per m² of L_penetr. The λ_pe that the run's arch
+    trains with is divided by 10⁴ (the same effective weight per cm²). A λ_pe of a section the
+    arch does not use had no effect; it is divided too, except the default 15 that every
+    config carried there without stating it, which stays the default (so that a run resumes
+    with the config it was started from). A version newer than this code, or not an integer,
+    is a ConfigError. Returns a new dict; ``data`` is unchanged.
+    """
+    version = data.get("config_version", 1)
+    if isinstance(version, bool) or not isinstance(version, int):
+        raise ConfigError(f"config_version: expected an integer, got {version!r}")
+    if not 1 <= version <= CONFIG_VERSION:
+        raise ConfigError(
+            f"config_version {version}: this s2hgrasp reads versions 1 to {CONFIG_VERSION}"
+        )
+    if version == CONFIG_VERSION:
+        return data
+    out = _deep_copy(data)
+    used = _PENETRATION_WEIGHTS.get(str(out.get("arch", "s2hgrasp")), ())
+    for path in _ALL_PENETRATION_WEIGHTS:
+        node: Any = out
+        for key in path:
+            node = node.get(key) if isinstance(node, dict) else None
+        if not isinstance(node, dict) or "penetration" not in node:
+            continue
+        old = float(node["penetration"])
+        if path in used or old != _OLD_DEFAULT_PENETRATION:
+            node["penetration"] = old / M2_TO_CM2
+    out["config_version"] = CONFIG_VERSION
+    return out
+
 
 def run_dir_of(cfg: EngineSections) -> Path:
     """The run directory ``cfg.run.out_dir / cfg.run.name``."""
@@ -154,9 +219,15 @@ def run_dir_of(cfg: EngineSections) -> Path:
 
 
 def config_from_dict(cls: type[Any], data: dict[str, Any], overrides: tuple[str, ...] = ()) -> Any:
-    """Rebuild a config dataclass from a plain dict (a checkpoint's), strictly, plus overrides."""
+    """Rebuild a config dataclass from a plain dict (a checkpoint's), strictly, plus overrides.
+
+    A class with an ``upgrade_dict`` classmethod (``TrainConfig``) first brings a dict saved by
+    an older version up to date; the overrides then apply to the current version."""
     from s2hgrasp.config.core import apply_overrides, from_dict
 
+    upgrade = getattr(cls, "upgrade_dict", None)
+    if upgrade is not None:
+        data = upgrade(data)
     data = apply_overrides(_deep_copy(data), overrides)
     return from_dict(cls, data)
 

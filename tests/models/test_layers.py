@@ -137,7 +137,8 @@ def test_penetration_loss_on_sphere_hand():
     loss = penetration_loss(
         hand_vertices=v, hand_normals=n, object_points=pts, object_mask=mask, max_dist=0.03
     )
-    nearest = ((pts[0, :2, None] - v[0, None]) ** 2).sum(-1).min(-1).values  # the two inside
+    nearest = ((pts[0, :2, None] - v[0, None]) ** 2).sum(-1).min(-1).values  # the two inside, m²
+    nearest = nearest * 1e4  # the loss is in cm²
     assert float(loss) == pytest.approx(float(nearest.mean()), rel=1e-9)
     # The 3 cm point is 2 cm deep: beyond a 1.5 cm gate it is not counted.
     loss_gated = penetration_loss(
