@@ -19,25 +19,21 @@ __all__ = ["BuildConfig", "CameraConfig", "CloudConfig", "SettleConfig", "SplitC
 
 @dataclasses.dataclass
 class SettleConfig:
-    """Drop-and-settle simulation (see ``s2hgrasp.scenes.settle``)."""
+    """Drop-and-settle simulation (see ``s2hgrasp.scenes.settle``): how many drops per object,
+    and the YAML-settable fields of :class:`SettleSettings`, whose defaults they take."""
 
     poses: int = 10  # resting poses per object, each from its own random drop
-    drop_height: float = 0.20  # metres above the table top, lowest point at release
-    max_steps: int = 2400
-    rest_steps: int = 30
-    linear_tol: float = 2e-3
-    angular_tol: float = 2e-2
-    lateral_friction: float = 0.6
+    drop_height: float = SettleSettings.drop_height
+    max_steps: int = SettleSettings.max_steps
+    rest_steps: int = SettleSettings.rest_steps
+    linear_tol: float = SettleSettings.linear_tol
+    angular_tol: float = SettleSettings.angular_tol
+    lateral_friction: float = SettleSettings.lateral_friction
 
     def settings(self) -> SettleSettings:
-        return SettleSettings(
-            drop_height=self.drop_height,
-            max_steps=self.max_steps,
-            rest_steps=self.rest_steps,
-            linear_tol=self.linear_tol,
-            angular_tol=self.angular_tol,
-            lateral_friction=self.lateral_friction,
-        )
+        fields = {f.name for f in dataclasses.fields(SettleSettings)}
+        mine = {k: v for k, v in dataclasses.asdict(self).items() if k in fields}
+        return dataclasses.replace(SettleSettings(), **mine)
 
 
 @dataclasses.dataclass
