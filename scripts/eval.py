@@ -10,8 +10,8 @@
 
 --guidance none|guided|refined sets the physics guidance of every method (default none: the
 generators as trained); CKPT@MODE sets one method's, so one checkpoint can be scored as "Ours"
-and "Ours + guidance + refinement". --sampler ddim|dpmsolver++ and --steps N choose the solver
-(--ddim-steps is the old name of --steps), --eta E the DDIM η, --repulsion W the weight of
+and "Ours + guidance + refinement". --sampler ddim|dpmsolver++ and --steps N choose the
+solver, --eta E the DDIM η, --repulsion W the weight of
 the repulsion between the grasps of one scene in guided / refined sampling (default 0, off).
 The guidance settings go into summary.json.
 
@@ -85,7 +85,6 @@ def _parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--sampler", choices=("ddim", "dpmsolver++"), default="ddim")
     p.add_argument("--steps", type=int, help="solver steps (default: the model's)")
-    p.add_argument("--ddim-steps", dest="steps", type=int, help=argparse.SUPPRESS)  # old name
     p.add_argument("--eta", type=float, help="DDIM eta (default: the model's)")
     p.add_argument(
         "--repulsion",
