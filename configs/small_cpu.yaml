@@ -39,7 +39,7 @@ run:
   device: cpu
   val_every_epochs: 3
   val_metric_scenes: 32
-  val_ddim_steps: 20
+  val_steps: 20
   keep_every_epochs: 0
   ckpt_every_steps: 50
   log_every_steps: 10

@@ -123,7 +123,7 @@ class RunConfig:
     # The quick metric subset: sample one grasp for this many validation scenes and score
     # contact and penetration depth against the object mesh (0: losses only).
     val_metric_scenes: int = 32
-    val_ddim_steps: int = 20
+    val_steps: int = 20  # solver steps of that sampling (the model's solver, no guidance)
     ema_decay: float = 0.999
     lr_schedule: Literal["constant", "warmup_cosine"] = "constant"
     warmup_steps: int = 0
@@ -182,7 +182,8 @@ _OLD_DEFAULT_PENETRATION = 15.0  # LossWeights / GraspCVAELossWeights, version 1
 def upgrade_train_config(data: dict[str, Any]) -> dict[str, Any]:
     """``data`` (a TrainConfig as a nested dict, as saved) as version ``CONFIG_VERSION``.
 
-    No ``config_version``: version 1, λ_pe per m² of L_penetr. The λ_pe that the run's arch
+    No ``config_version``: version 1, λ_pe per m² of L_penetr and ``run.val_ddim_steps`` for
+    ``run.val_steps``. The λ_pe that the run's arch
     trains with is divided by 10⁴ (the same effective weight per cm²). A λ_pe of a section the
     arch does not use had no effect; it is divided too, except the default 15 that every
     config carried there without stating it, which stays the default (so that a run resumes
@@ -209,6 +210,9 @@ def upgrade_train_config(data: dict[str, Any]) -> dict[str, Any]:
         old = float(node["penetration"])
         if path in used or old != _OLD_DEFAULT_PENETRATION:
             node["penetration"] = old / M2_TO_CM2
+    run = out.get("run")
+    if isinstance(run, dict) and "val_ddim_steps" in run:  # version 1's name of run.val_steps
+        run["val_steps"] = run.pop("val_ddim_steps")
     out["config_version"] = CONFIG_VERSION
     return out
 

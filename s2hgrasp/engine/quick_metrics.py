@@ -17,23 +17,26 @@ from torch import nn
 
 from s2hgrasp.engine.distributed import DistEnv, all_reduce_sums
 from s2hgrasp.evaluation.scenes import object_meshes
+from s2hgrasp.guidance.config import GuidanceConfig
 from s2hgrasp.metrics import score_grasp
+from s2hgrasp.sampling import SamplingConfig, sample_grasps
 
 
 class QuickGraspMetrics:
     """Validator: ``(model, env) -> {"contact_pct", "penetration_depth_cm", ...}``.
 
     dataset: the validation ``S2HGDataset``; num_scenes: how many scenes (evenly spaced over
-    the set); ddim_steps: sampling steps; seed: the sampling generator's seed (the same grasps
-    for the same weights, so curves compare across epochs).
+    the set); steps: solver steps of :func:`s2hgrasp.sampling.sample_grasps` (the one sampling
+    path, no guidance); seed: the sampling generator's seed (the same grasps for the same
+    weights, so curves compare across epochs).
     """
 
-    def __init__(self, dataset: Any, *, num_scenes: int, ddim_steps: int, seed: int = 0) -> None:
+    def __init__(self, dataset: Any, *, num_scenes: int, steps: int, seed: int = 0) -> None:
         n = len(dataset)
         count = min(num_scenes, n)
         self.dataset = dataset
         self.indices = np.unique(np.linspace(0, n - 1, count).round().astype(int)).tolist()
-        self.ddim_steps = ddim_steps
+        self.steps = steps
         self.seed = seed
         self._meshes: dict[str, Any] | None = None
 
@@ -46,7 +49,8 @@ class QuickGraspMetrics:
         if samples:
             points = torch.stack([s.points for s in samples]).to(env.device)
             gen = torch.Generator(device=env.device).manual_seed(self.seed + env.rank)
-            out = model.sample(points, num_grasps=1, steps=self.ddim_steps, generator=gen)
+            config = SamplingConfig(steps=self.steps, guidance=GuidanceConfig(mode="none"))
+            out = sample_grasps(model, points, num_grasps=1, config=config, generator=gen)
             hand = out.hand[:, 0]
             vertices = model.hand.forward_vector(hand.to(model.hand_dtype)).vertices
             faces = model.hand.faces.cpu().numpy()

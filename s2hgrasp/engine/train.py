@@ -808,7 +808,7 @@ def train(cfg: TrainConfig, *, resume: Path | None = None) -> FitResult:
             validator = QuickGraspMetrics(
                 val_set,
                 num_scenes=cfg.run.val_metric_scenes,
-                ddim_steps=cfg.run.val_ddim_steps,
+                steps=cfg.run.val_steps,
                 seed=cfg.run.seed,
             )
         return fit(

@@ -112,3 +112,12 @@ def test_a_newer_or_malformed_version_is_refused():
         data["config_version"] = bad
         with pytest.raises(ConfigError, match=message):
             config_from_dict(TrainConfig, data)
+
+
+def test_version_1_names_the_quick_validation_steps_val_ddim_steps():
+    from s2hgrasp.engine.config import upgrade_train_config
+
+    old = {"arch": "s2hgrasp", "run": {"val_ddim_steps": 7, "seed": 1}}
+    new = upgrade_train_config(old)
+    assert new["run"] == {"val_steps": 7, "seed": 1}
+    assert old["run"] == {"val_ddim_steps": 7, "seed": 1}  # the input is left as it was

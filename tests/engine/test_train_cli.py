@@ -90,7 +90,7 @@ def test_train_resume_and_plot(tmp_path, built_root):
         "schedule.epochs=2",
         "run.val_every_epochs=1",
         "run.val_metric_scenes=3",
-        "run.val_ddim_steps=2",
+        "run.val_steps=2",
         "run.progress=false",
         "run.log_every_steps=1",
     ]

@@ -398,7 +398,7 @@ def test_baselines_train_with_the_engine_and_evaluate(tiny_root, tmp_path):
     gc = build_from_config(gc_cfg)
     fit(cfg=gc_cfg, model=gc, train_set=train_set, collate_fn=collate_samples)
     val = S2HGDataset(root=tiny_root, split="view", subset="test")
-    numbers = QuickGraspMetrics(val, num_scenes=2, ddim_steps=2)(gc.eval(), DistEnv())
+    numbers = QuickGraspMetrics(val, num_scenes=2, steps=2)(gc.eval(), DistEnv())
     assert set(numbers) == {"contact_pct", "penetration_depth_cm", "table_penetration_cm"}
 
 
