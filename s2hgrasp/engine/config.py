@@ -120,6 +120,9 @@ class RunConfig:
     ckpt_every_steps: int = 0  # 0: only at the end of each epoch
     keep_every_epochs: int = 50  # also keep ckpt_epochNNNN.pt every this many epochs; 0: never
     val_every_epochs: int = 10  # 0: no validation
+    # Also validate every this many optimizer steps (0: only at epoch ends): the points of a
+    # validation curve for runs of only a few long epochs.
+    val_every_steps: int = 0
     # The quick metric subset: sample one grasp for this many validation scenes and score
     # contact and penetration depth against the object mesh (0: losses only).
     val_metric_scenes: int = 32

@@ -333,7 +333,8 @@ def fit(
 
     cfg: a config with sections data / optim / schedule / run (stored whole in checkpoints).
     env: this process's place in a DDP job (:func:`setup_distributed`); one CPU process if None.
-    val_set: validated every ``run.val_every_epochs`` epochs (mean loss terms), plus the named
+    val_set: validated every ``run.val_every_epochs`` epochs and every ``run.val_every_steps``
+        optimizer steps (mean loss terms), plus the named
         numbers ``validator`` returns (the quick grasp metrics).
     resume: a checkpoint of this run to continue from exactly (model, optimizer, scheduler,
         RNG states, epoch and position in the epoch).
@@ -526,6 +527,17 @@ def _fit(
     def done() -> bool:
         return max_steps is not None and state.step >= max_steps
 
+    validated_at = [-1]  # the step of the last validation (one per step at most)
+
+    def validate() -> None:
+        nonlocal metrics
+        if val_set is None or validated_at[0] == state.step:
+            return
+        eval_model = ema.module if ema is not None else model
+        metrics = _validate(cfg, eval_model, val_set, env, validator, stage_forward, collate_fn)
+        log.log(kind="val", epoch=state.epoch, step=state.step, values=metrics)
+        validated_at[0] = state.step
+
     module.train()
     while state.epoch < cfg.schedule.epochs and not done():
         epoch = state.epoch
@@ -565,7 +577,11 @@ def _fit(
                 values["lr"] = optimizer.param_groups[0]["lr"]
                 log.log(kind="train", epoch=epoch, step=state.step, values=values)
                 acc.window, acc.window_n = {}, 0
-            if cfg.run.ckpt_every_steps > 0 and state.step % cfg.run.ckpt_every_steps == 0:
+            every_steps = cfg.run.val_every_steps
+            if every_steps > 0 and state.step % every_steps == 0 and val_set is not None:
+                validate()
+                checkpoint(last_ckpt)  # a resumed run does not validate this step again
+            elif cfg.run.ckpt_every_steps > 0 and state.step % cfg.run.ckpt_every_steps == 0:
                 checkpoint(last_ckpt)
             if done():
                 break
@@ -589,10 +605,8 @@ def _fit(
         log.log(kind="epoch", epoch=state.epoch, step=state.step, values=epoch_values)
 
         every = cfg.run.val_every_epochs
-        if val_set is not None and every > 0 and (state.epoch % every == 0 or _is_last(cfg, state)):
-            eval_model = ema.module if ema is not None else model
-            metrics = _validate(cfg, eval_model, val_set, env, validator, stage_forward, collate_fn)
-            log.log(kind="val", epoch=state.epoch, step=state.step, values=metrics)
+        if every > 0 and (state.epoch % every == 0 or _is_last(cfg, state)):
+            validate()
         checkpoint(last_ckpt)
         keep = cfg.run.keep_every_epochs
         if keep > 0 and (state.epoch % keep == 0 or _is_last(cfg, state)):

@@ -145,6 +145,39 @@ def test_validation_does_not_disturb_training(tmp_path, tiny_train_set, tiny_val
     assert all(torch.equal(a[k], b[k]) for k in a)
 
 
+def test_validation_every_steps(tmp_path, tiny_train_set, tiny_val_set):
+    """run.val_every_steps adds validations mid-epoch (one per step at most) and leaves
+    training unchanged; a run resumed from such a step does not validate it again."""
+    # 40 samples / batch 8 = 5 steps per epoch; 3 epochs = 15 steps; validation every 3 steps
+    # and at every epoch end, so step 15 (both) is validated once.
+    run = {"val_every_epochs": 1, "val_every_steps": 3}
+    cfg = tiny_config(tmp_path, "vsteps", run=run)
+    res = fit(cfg=cfg, model=build_tiny(cfg), train_set=tiny_train_set, val_set=tiny_val_set)
+    records = read_log(res.run_dir / "metrics.jsonl")
+    val_steps = [r["step"] for r in records if r["kind"] == "val"]
+    assert val_steps == [3, 5, 6, 9, 10, 12, 15]
+    # The last validation is of the final weights' average.
+    averaged = build_tiny(cfg)
+    averaged.load_state_dict(read_checkpoint(res.last_checkpoint).ema["model"])
+    averaged.eval()
+    again = evaluate_losses(averaged, tiny_val_set, env=DistEnv(), batch_size=16)
+    assert again == pytest.approx(res.metrics, rel=1e-5)
+
+    plain = tiny_config(tmp_path, "plain", run={"val_every_epochs": 0})
+    ref = fit(cfg=plain, model=build_tiny(plain), train_set=tiny_train_set)
+    a, b = read_checkpoint(res.last_checkpoint).model, read_checkpoint(ref.last_checkpoint).model
+    assert all(torch.equal(a[k], b[k]) for k in a)
+
+    # Stop at step 6 (validated mid-epoch), resume to the end: the same validations once each.
+    part = tiny_config(tmp_path, "split", run=run, schedule={"max_steps": 6})
+    first = fit(cfg=part, model=build_tiny(part), train_set=tiny_train_set, val_set=tiny_val_set)
+    rest = tiny_config(tmp_path, "split", run=run)
+    fit(cfg=rest, model=build_tiny(rest), train_set=tiny_train_set, val_set=tiny_val_set,
+        resume=first.last_checkpoint)  # fmt: skip
+    resumed = read_log(first.run_dir / "metrics.jsonl")
+    assert [r["step"] for r in resumed if r["kind"] == "val"] == val_steps
+
+
 def test_workers_give_the_same_run(tmp_path):
     data = TinyDataset(24, seed=3)
     base = tiny_config(tmp_path, "w0", schedule={"max_steps": 5})

@@ -1,0 +1,14 @@
+# Medium CPU benchmark, Object split (test objects never seen in training): Ours as
+# s2hgrasp_view.yaml with the paper's Object-S2HGD loss change (λ_param 250, λ_pe 20).
+#   python scripts/train.py --config configs/medium/s2hgrasp_object.yaml
+_base_: s2hgrasp_view.yaml
+data:
+  split: object
+model:
+  loss:
+    penetration: 20.0
+    param: 250.0
+schedule:
+  epochs: 1
+run:
+  name: medium_s2hgrasp_object
