@@ -16,8 +16,9 @@ scene goes through ``scripts/sample.py``'s own path (``prepare_scene``, then
 ``s2hgrasp.metrics`` against the true mesh: penetration depth (cm), GraspTTA penetration volume
 (cm³), table penetration, contact (a vertex within 5 mm), fingertips within 5 mm (distal
 phalanx zones) and, with ``--sim``, the simulation displacement (cm; gravity along −table
-normal, as ``scripts/eval.py``). ``key=value`` overrides reach ``SamplingConfig`` (``guidance.scale=0.03``);
-use them to tune guidance on these scenes, never on a benchmark test split.
+normal, as ``scripts/eval.py``). ``key=value`` overrides reach ``SamplingConfig``
+(``guidance.scale=0.03``); use them to tune guidance on these scenes, never on a benchmark
+test split.
 """
 
 from __future__ import annotations

@@ -4,7 +4,8 @@ The model was trained on S2HGD-style views (docs/design.md, "A dataset sample"):
 camera-frame cloud (OpenCV axes, metres) of ``object_points`` points on the object plus
 ``table_points`` points on the table, each set drawn from the view's pixels of that label. A
 real capture has no labels and carries what the renderer never produced (missing pixels, far
-background, other things on the table), so it goes through these steps, each with its own clear failure:
+background, other things on the table), so it goes through these steps, each with its own
+clear failure:
 
 1. drop NaN / inf points; an empty remainder is an error;
 2. units check: with metres assumed, a median distance from the camera above

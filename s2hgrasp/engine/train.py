@@ -814,11 +814,7 @@ def train(cfg: TrainConfig, *, resume: Path | None = None) -> FitResult:
                 print(f"init_from {cfg.init_from}: {copied}")
         pretrain = cfg.stage == "gsp_pretrain"
         validator = None
-        if (
-            not pretrain
-            and cfg.run.val_metric_scenes > 0
-            and is_grasp_generator(model)
-        ):
+        if not pretrain and cfg.run.val_metric_scenes > 0 and is_grasp_generator(model):
             validator = QuickGraspMetrics(
                 val_set,
                 num_scenes=cfg.run.val_metric_scenes,

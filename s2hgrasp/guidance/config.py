@@ -126,6 +126,11 @@ class GuidanceConfig:
                 f"repulsion_angle in (0, π], got {w.repulsion}, {w.repulsion_wrist}, "
                 f"{w.repulsion_angle}"
             )
+        if w.fingertips < 0 or not 1 <= w.fingertip_count <= 5:
+            raise ValueError(
+                "guidance weights.fingertips must be >= 0 and fingertip_count in 1..5, got "
+                f"{w.fingertips}, {w.fingertip_count}"
+            )
         if self.inside not in ("winding", "both", "nearest"):
             raise ValueError(
                 f"guidance inside must be winding, both or nearest, got {self.inside!r}"

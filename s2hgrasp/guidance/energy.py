@@ -20,6 +20,12 @@ Terms (each (B, K): B scenes, K hands per scene; camera-frame metres):
 - ``surface_pull``: the mean distance to the nearest object point of the contact vertices
   (palm and fingertip zones) that are within ``pull_radius`` of it (DexGraspAnything's
   contact term: draws nearly touching parts into contact, ignores the rest).
+- ``fingertips`` (weight 0, off, by default): the mean distance to the object of the
+  ``fingertip_count`` (3) nearest of the five fingertips, each fingertip's distance the least
+  over its distal-phalanx zone and capped at ``pull_radius`` (farther fingertips feel no
+  pull). ``surface_pull`` averages over every palm and fingertip vertex, so a palm resting on
+  the object satisfies it with the fingers in the air; this term asks for the three-fingertip
+  contact a stable grasp needs (the evaluation's "≥ 3 fingertips within 5 mm").
 - ``table``: Σ over vertices of their depth below the table plane raised by ``table_margin``.
 - ``joint_limits``: the hand's anatomical box limits, Σ squared violation (rad²).
 - ``self_penetration``: finger–finger collisions on the skeleton: points along the bones of
@@ -67,6 +73,7 @@ from s2hgrasp.geometry.knn import (
 from s2hgrasp.grasps import energy as synth_energy
 from s2hgrasp.hand.lbs import axis_angle_to_matrix
 from s2hgrasp.hand.params import BETAS, GLOBAL_ORIENT, HAND_DIM, HAND_POSE, TRANSL
+from s2hgrasp.hand.zones import FINGERTIP_ZONES
 
 __all__ = [
     "ObjectSurface",
@@ -79,6 +86,8 @@ __all__ = [
     "winding_number",
     "penetration_energy",
     "surface_pull_energy",
+    "fingertip_energy",
+    "fingertip_positions",
     "table_energy",
     "joint_limit_energy",
     "self_penetration_energy",
@@ -183,12 +192,14 @@ class EnergyWeights:
     repulsion: float = 0.0
     repulsion_wrist: float = 0.03
     repulsion_angle: float = 0.5235987755982988  # 30°
+    fingertips: float = 0.0
+    fingertip_count: int = 3
 
 
 @dataclasses.dataclass(frozen=True)
 class EnergyTerms:
     """Every term of :func:`grasp_energy`, (B, K) each, and their weighted sum ``total``.
-    repulsion: zeros when its weight is 0 (then it is not computed and not added)."""
+    repulsion and fingertips: zeros when their weight is 0 (then not computed, not added)."""
 
     penetration: Tensor
     surface_pull: Tensor
@@ -197,6 +208,7 @@ class EnergyTerms:
     self_penetration: Tensor
     total: Tensor
     repulsion: Tensor
+    fingertips: Tensor | None = None  # zeros when its weight is 0 (then not computed)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -625,6 +637,44 @@ def surface_pull_energy(
     return _pull(near.distance.view(B, K, C), radius)
 
 
+def fingertip_energy(
+    distance: Tensor, finger: Tensor, *, count: int = 3, radius: float = 0.03
+) -> Tensor:
+    """Mean distance to the object of the ``count`` nearest fingertips (metres).
+
+    distance: (B, K, V) each scored vertex's distance to the object; finger: (V,) long, the
+    fingertip 0..4 of each vertex (its distal-phalanx zone, :func:`fingertip_positions`) or −1;
+    count: how many fingertips (1..5); radius: metres, distances are capped here (a fingertip
+    farther than this is not pulled). A fingertip's distance is the least over its vertices.
+    Returns (B, K).
+    """
+    if distance.ndim != 3 or finger.shape != distance.shape[-1:]:
+        raise ValueError(
+            f"distance must be (B, K, V) and finger (V,), got {tuple(distance.shape)} and "
+            f"{tuple(finger.shape)}"
+        )
+    if not 1 <= count <= 5:
+        raise ValueError(f"fingertip count must be in 1..5, got {count}")
+    capped = distance.clamp_max(radius)
+    per_finger = []
+    for f in range(5):  # five zones: a loop over fingers, not vertices
+        ids = torch.nonzero(finger == f).flatten()
+        if ids.numel() == 0:
+            raise ValueError(f"no scored vertex of fingertip {f}")
+        per_finger.append(capped.index_select(-1, ids).amin(-1))
+    nearest = torch.stack(per_finger, -1).topk(count, dim=-1, largest=False).values
+    return nearest.mean(-1)
+
+
+def fingertip_positions(hand, vertex_ids: Tensor | None) -> Tensor:
+    """(V',) long: the fingertip 0..4 of each scored vertex (``vertex_ids``, None: all), −1
+    for the vertices of no distal-phalanx zone."""
+    labels = torch.full((hand.num_vertices,), -1, dtype=torch.long)
+    for i, name in enumerate(FINGERTIP_ZONES):
+        labels[hand.contact_zones[name].cpu()] = i
+    return labels if vertex_ids is None else labels[vertex_ids.cpu()]
+
+
 def table_energy(vertices: Tensor, plane: Tensor, *, margin: float = 0.0) -> Tensor:
     """Σ over vertices of their depth below the table plane raised by ``margin`` (metres).
 
@@ -867,6 +917,16 @@ def grasp_energy(
         + weights.joint_limits * joint_limits
         + weights.self_penetration * self_pen
     )
+    fingertips = torch.zeros_like(total)
+    if weights.fingertips != 0:  # off: not computed, so the total is bit for bit the same
+        finger = fingertip_positions(hand, vertex_ids).to(H.device)
+        fingertips = fingertip_energy(
+            dist.view(B, K, V),
+            finger,
+            count=weights.fingertip_count,
+            radius=weights.pull_radius,
+        )
+        total = total + weights.fingertips * fingertips
     repulsion = torch.zeros_like(total)
     if weights.repulsion != 0:  # off: not computed, so the total is bit for bit the same
         repulsion = hand_repulsion(H, hand, weights=weights)
@@ -879,4 +939,5 @@ def grasp_energy(
         self_penetration=self_pen,
         total=total,
         repulsion=repulsion,
+        fingertips=fingertips,
     )

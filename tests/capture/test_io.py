@@ -88,6 +88,7 @@ def test_binary_ply_fast_path_matches_open3d(
     face = np.array([3], np.uint8).tobytes() + np.array([0, 1, 2], order + "i4").tobytes()
     path = tmp_path / "c.ply"
     _binary_ply(path, order, columns, rows, extra=face if with_face else b"")
+
     def no_open3d(path):
         raise AssertionError("open3d was used for a layout the numpy reader handles")
 
