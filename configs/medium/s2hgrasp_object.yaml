@@ -9,6 +9,7 @@ model:
     penetration: 20.0
     param: 250.0
 schedule:
-  epochs: 1
+  epochs: 2  # 1190 steps of 16 per epoch
 run:
+  val_every_steps: 250
   name: medium_s2hgrasp_object
