@@ -1,8 +1,8 @@
-# Every category, ten objects each: 24 categories x 10 objects x 4 poses x 36 views (~34,000
-# samples before dropping scenes without a valid grasp), the paper's cameras and clouds; about
-# 3.3x the objects of small.yaml. Table-aware grasps, as small.yaml. Two shards in parallel on
-# 2 cores (the small build's rates, scaled by objects: ~1 h of synthesis and ~1 h of building
-# on an idle machine; both resume after a kill):
+# Every category, ten objects each: 24 categories x 10 objects x 4 poses x 36 views; 27,396
+# samples of 200 objects kept (scenes without a table-clear grasp are dropped), the paper's
+# cameras and clouds. Table-aware grasps, as small.yaml. Two shards in parallel on 2 cores
+# (measured: ~1 h of synthesis at 28 s per object per shard, 11 min of building; both resume
+# after a kill):
 #   python scripts/synthesize_grasps.py --objects procedural:all:0-9 --out data/grasps/medium_table \
 #       --table-poses configs/data/medium.yaml --shard 0/2 table_min_up=0.4 precision_fraction=0.8
 #   (and --shard 1/2), then
