@@ -594,8 +594,9 @@ def main(argv: list[str] | None = None) -> int:
     )
     ap.add_argument(
         "--train-config",
-        default="configs/small_cpu.yaml",
-        help="training config whose network, batch size and run.ema_decay the train part uses",
+        default=str(Path(__file__).resolve().parents[1] / "configs" / "small_cpu.yaml"),
+        help="training config whose network, batch size and run.ema_decay the train part uses "
+        "(default: the repository's configs/small_cpu.yaml, from any folder)",
     )
     ap.add_argument(
         "--profile", type=int, default=0, help="print the N top operators of one train step"

@@ -32,6 +32,8 @@ from types import SimpleNamespace
 
 import numpy as np
 
+from s2hgrasp.cli import main_wrapper
+
 PROCEDURAL = ("box", "can", "mug", "bottle", "apple", "cup", "mouse", "banana")
 PROCEDURAL_SEED = 90_001  # far from the dataset builder's object seeds
 # (file in pybullet_data, longest side in metres) — watertight after merging vertices.
@@ -135,6 +137,7 @@ def _tip_labels(hand) -> np.ndarray:
     return fingertip_labels(zones=hand.contact_zones, num_vertices=hand.num_vertices)
 
 
+@main_wrapper("score_example.py")
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--checkpoint", help="checkpoint (default: the shipped small model)")
