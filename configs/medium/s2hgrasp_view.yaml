@@ -8,7 +8,7 @@ data:
   root: data/built/medium_table
   grasps: all
 schedule:
-  epochs: 4  # 1278 steps of 16 per epoch at ~1.5 steps/s on one core: ~1 h
+  epochs: 5  # 1278 steps of 16 per epoch at ~1.5 steps/s on one core: ~75 min
   milestones: []
 run:
   name: medium_s2hgrasp_view
