@@ -10,6 +10,12 @@ The decoder self-attends among the queries and cross-attends to the scene tokens
 position encoding of their xyz) and the global token F_s. The parameter token's output goes
 through an MLP to Ĥ_0 (x0-prediction, the paper's choice). Pre-LayerNorm layers.
 
+``output: v`` keeps the x0 interface (the losses, samplers and guidance still receive Ĥ_0) but
+reads the head as the velocity v of Salimans & Ho (ICLR 2022):
+Ĥ_0 = sqrt(ᾱ_t) H_t − sqrt(1 − ᾱ_t) v̂. At low noise Ĥ_0 is then H_t plus a small correction, a
+skip connection the plain head has to learn (the preconditioning of Karras et al., NeurIPS
+2022); at high noise it is the head's output. ``x0`` (the default) is the paper's plain head.
+
 Sampling cost. ``memory(scene)`` projects the scene once into each layer's cross-attention keys
 and values (``SceneMemory``); the forward pass reuses them at every step and for all K grasps
 of a scene (a sample batch of B·K rows, scene-major, against a memory of B scenes): the K
@@ -52,6 +58,7 @@ class DiffuGraspConfig:
     dropout: float = 0.0
     hand_vertices: int = 64
     length_scale: float = 0.1
+    output: str = "x0"  # "x0": the head is Ĥ_0; "v": the head is v̂ (module docstring)
 
 
 @dataclasses.dataclass
@@ -92,7 +99,8 @@ class DiffuGraspDenoiser(nn.Module):
     """(H_t normalized (B, 61), t (B,), scene encoding) -> Ĥ_0 normalized (B, 61).
 
     hand: hand layer (see module docstring); normalizer: the 61-vector normalization;
-    scene_dim: width C of the scene tokens; global_dim: width of F_s.
+    scene_dim: width C of the scene tokens; global_dim: width of F_s; alphas_cumprod: (T,) the
+    noise schedule's ᾱ_t, needed by ``cfg.output == "v"``.
     """
 
     def __init__(
@@ -104,8 +112,13 @@ class DiffuGraspDenoiser(nn.Module):
         scene_dim: int,
         global_dim: int,
         use_hand_encoder: bool = True,
+        alphas_cumprod: torch.Tensor | None = None,
     ) -> None:
         super().__init__()
+        if cfg.output not in ("x0", "v"):
+            raise ValueError(f"denoiser output must be x0 or v, got {cfg.output!r}")
+        if cfg.output == "v" and alphas_cumprod is None:
+            raise ValueError("denoiser output v needs the schedule's alphas_cumprod")
         D = cfg.dim
         self.cfg = cfg
         self.normalizer = normalizer
@@ -139,6 +152,19 @@ class DiffuGraspDenoiser(nn.Module):
         self.out = nn.Sequential(
             nn.LayerNorm(D), nn.Linear(D, D), nn.SiLU(), nn.Linear(D, HAND_DIM)
         )
+        if cfg.output == "v":  # not saved: rebuilt from the config's schedule
+            self.register_buffer(
+                "alphas_cumprod", alphas_cumprod.detach().float().clone(), persistent=False
+            )
+
+    def _x0(
+        self, head: torch.Tensor, sample: torch.Tensor, timesteps: torch.Tensor
+    ) -> torch.Tensor:
+        """Ĥ_0 from the head's output: itself (x0), or sqrt(ᾱ) H_t − sqrt(1 − ᾱ) v̂ (v)."""
+        if self.cfg.output == "x0":
+            return head
+        a = self.alphas_cumprod[timesteps].to(head.dtype).unsqueeze(-1)
+        return a.sqrt() * sample - (1 - a).sqrt() * head
 
     def memory_tokens(self, scene: SceneEncoding) -> torch.Tensor:
         """Cross-attention memory (B, M + 1, D): scene tokens with positions, then F_s."""
@@ -189,7 +215,8 @@ class DiffuGraspDenoiser(nn.Module):
         N, S = sample.shape[0], memory.num_scenes
         if S == 0 or N % S:
             raise ValueError(f"sample batch {N} is not a multiple of the scene batch {S}")
-        return self.out(self._decode(self.queries(sample, timesteps), memory))
+        head = self.out(self._decode(self.queries(sample, timesteps), memory))
+        return self._x0(head, sample, timesteps)
 
     def forward_reference(
         self, sample: torch.Tensor, timesteps: torch.Tensor, memory_tokens: torch.Tensor
@@ -198,7 +225,8 @@ class DiffuGraspDenoiser(nn.Module):
         (the way before ``SceneMemory``): memory_tokens (B, M + 1, D), sample (B·K, 61)."""
         K = sample.shape[0] // memory_tokens.shape[0]
         q = self.queries(sample, timesteps)
-        return self.out(self.decoder(q, memory_tokens.repeat_interleave(K, dim=0))[:, 0])
+        head = self.out(self.decoder(q, memory_tokens.repeat_interleave(K, dim=0))[:, 0])
+        return self._x0(head, sample, timesteps)
 
     def _decode(self, x: torch.Tensor, memory: SceneMemory) -> torch.Tensor:
         """Pre-LayerNorm decoder layers of ``self.decoder``: x (B·K, L, D) -> (B·K, D), the

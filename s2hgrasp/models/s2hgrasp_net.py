@@ -155,6 +155,7 @@ class S2HGraspNet(nn.Module):
             scene_dim=cfg.encoder.token_dim,
             global_dim=G,
             use_hand_encoder=cfg.use_hand_encoder,
+            alphas_cumprod=self.schedule.alphas_cumprod,
         )
 
     # -- helpers ----------------------------------------------------------------------------
