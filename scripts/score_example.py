@@ -32,7 +32,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from s2hgrasp.cli import main_wrapper
+from s2hgrasp.cli import check_input_file, main_wrapper
 
 PROCEDURAL = ("box", "can", "mug", "bottle", "apple", "cup", "mouse", "banana")
 PROCEDURAL_SEED = 90_001  # far from the dataset builder's object seeds
@@ -154,6 +154,8 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     if not 0 <= args.real <= len(REAL_MESHES):
         p.error(f"--real must be between 0 and {len(REAL_MESHES)}")
+    if args.checkpoint:
+        check_input_file(args.checkpoint, what="checkpoint")
     import dataclasses
 
     import torch

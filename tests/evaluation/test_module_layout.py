@@ -16,6 +16,7 @@ ALLOWED = {
     "report": {"records"},
     "run": {"scenes", "records", "report"},
     "benchmark": set(),
+    "denoiser": set(),
 }
 
 

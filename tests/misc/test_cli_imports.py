@@ -59,6 +59,9 @@ CASES = [
     ("render_objects", ["--out", "/proc/x.png"], 2, "cannot write in /proc"),
     ("grasp_report", ["--grasps", "/nonexistent"], 2, "is not a folder"),
     ("make_example_cloud", ["--out", "/proc/ex"], 2, "cannot write in /proc"),
+    ("diagnose_denoiser", ["/nonexistent.pt"], 2, "does not exist"),
+    ("diagnose_denoiser", ["{ply}", "--scenes", "0"], 2, "--scenes must be"),
+    ("score_example", ["--checkpoint", "/nonexistent.pt"], 2, "does not exist"),
     (
         "import_grasps",
         ["--annotations", "/nonexistent.json", "--objects", "procedural:box:0", "--out", "x"],
