@@ -15,6 +15,10 @@ reads the head as the velocity v of Salimans & Ho (ICLR 2022):
 Ĥ_0 = sqrt(ᾱ_t) H_t − sqrt(1 − ᾱ_t) v̂. At low noise Ĥ_0 is then H_t plus a small correction, a
 skip connection the plain head has to learn (the preconditioning of Karras et al., NeurIPS
 2022); at high noise it is the head's output. ``x0`` (the default) is the paper's plain head.
+``edm`` is that preconditioning sized to the data's spread σ_d (``sigma_data``, normalized
+units): with σ² = (1 − ᾱ_t) / ᾱ_t, Ĥ_0 = c_skip H_t / sqrt(ᾱ_t) + c_out F, c_skip = σ_d² / (σ² +
+σ_d²), c_out = σ σ_d / sqrt(σ² + σ_d²); ``v`` is the case σ_d = 1 (up to F's sign), which keeps
+far more of H_t at mid noise than grasps normalized to a spread of about 0.2 call for.
 
 Sampling cost. ``memory(scene)`` projects the scene once into each layer's cross-attention keys
 and values (``SceneMemory``); the forward pass reuses them at every step and for all K grasps
@@ -58,7 +62,8 @@ class DiffuGraspConfig:
     dropout: float = 0.0
     hand_vertices: int = 64
     length_scale: float = 0.1
-    output: str = "x0"  # "x0": the head is Ĥ_0; "v": the head is v̂ (module docstring)
+    output: str = "x0"  # "x0": the head is Ĥ_0; "v": the head is v̂; "edm" (module docstring)
+    sigma_data: float = 0.2  # σ_d of output "edm", normalized units
 
 
 @dataclasses.dataclass
@@ -115,10 +120,12 @@ class DiffuGraspDenoiser(nn.Module):
         alphas_cumprod: torch.Tensor | None = None,
     ) -> None:
         super().__init__()
-        if cfg.output not in ("x0", "v"):
-            raise ValueError(f"denoiser output must be x0 or v, got {cfg.output!r}")
-        if cfg.output == "v" and alphas_cumprod is None:
-            raise ValueError("denoiser output v needs the schedule's alphas_cumprod")
+        if cfg.output not in ("x0", "v", "edm"):
+            raise ValueError(f"denoiser output must be x0, v or edm, got {cfg.output!r}")
+        if cfg.output != "x0" and alphas_cumprod is None:
+            raise ValueError(f"denoiser output {cfg.output} needs the schedule's alphas_cumprod")
+        if cfg.output == "edm" and not cfg.sigma_data > 0:
+            raise ValueError(f"denoiser sigma_data must be > 0, got {cfg.sigma_data}")
         D = cfg.dim
         self.cfg = cfg
         self.normalizer = normalizer
@@ -152,7 +159,7 @@ class DiffuGraspDenoiser(nn.Module):
         self.out = nn.Sequential(
             nn.LayerNorm(D), nn.Linear(D, D), nn.SiLU(), nn.Linear(D, HAND_DIM)
         )
-        if cfg.output == "v":  # not saved: rebuilt from the config's schedule
+        if cfg.output != "x0":  # not saved: rebuilt from the config's schedule
             self.register_buffer(
                 "alphas_cumprod", alphas_cumprod.detach().float().clone(), persistent=False
             )
@@ -164,7 +171,14 @@ class DiffuGraspDenoiser(nn.Module):
         if self.cfg.output == "x0":
             return head
         a = self.alphas_cumprod[timesteps].to(head.dtype).unsqueeze(-1)
-        return a.sqrt() * sample - (1 - a).sqrt() * head
+        if self.cfg.output == "v":
+            return a.sqrt() * sample - (1 - a).sqrt() * head
+        # edm, multiplied through by ᾱ so that ᾱ = 0 (t = T − 1) stays finite.
+        s2 = self.cfg.sigma_data**2
+        denom = (1 - a) + s2 * a
+        return (s2 * a.sqrt() / denom) * sample + (
+            self.cfg.sigma_data * (1 - a).sqrt() / denom.sqrt()
+        ) * head
 
     def memory_tokens(self, scene: SceneEncoding) -> torch.Tensor:
         """Cross-attention memory (B, M + 1, D): scene tokens with positions, then F_s."""

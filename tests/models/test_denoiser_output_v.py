@@ -55,5 +55,41 @@ def test_v_output_trains_and_its_state_dict_matches(stand_in_hand, make_small_co
 def test_unknown_output_is_refused(stand_in_hand, make_small_config):
     base = make_small_config()
     bad = dataclasses.replace(base, denoiser=dataclasses.replace(base.denoiser, output="eps"))
-    with pytest.raises(ValueError, match="output must be x0 or v"):
+    with pytest.raises(ValueError, match="output must be x0, v or edm"):
+        build_model(bad, hand=stand_in_hand)
+
+
+def test_edm_output_matches_the_sigma_form(stand_in_hand, make_small_config):
+    """output edm: Ĥ_0 = c_skip x̃ + c_out F with x̃ = H_t / sqrt(ᾱ), σ² = (1 − ᾱ)/ᾱ, written
+    out here in σ; σ_d = 1 is the v output with the head's sign flipped."""
+    base = make_small_config()
+    torch.manual_seed(0)
+    plain = build_model(base, hand=stand_in_hand).eval()
+    g = torch.Generator().manual_seed(2)
+    points = torch.randn(2, 256, 3, generator=g) * 0.05
+    x = torch.randn(4, 61, generator=g)
+    t = torch.tensor([0, 200, 600, 998])
+    with torch.no_grad():
+        scene, _ = plain.encode(points)
+        head = plain.denoiser(x, t, scene=scene)
+        a = plain.schedule.alphas_cumprod[t].double().unsqueeze(-1)
+        sigma = ((1 - a) / a).sqrt()
+        for sd in (0.2, 1.0):
+            cfg = dataclasses.replace(
+                base, denoiser=dataclasses.replace(base.denoiser, output="edm", sigma_data=sd)
+            )
+            edm = build_model(cfg, hand=stand_in_hand).eval()
+            edm.load_state_dict(plain.state_dict())
+            got = edm.denoiser(x, t, scene=scene).double()
+            c_skip = sd**2 / (sigma**2 + sd**2)
+            c_out = sigma * sd / (sigma**2 + sd**2).sqrt()
+            want = c_skip * x.double() / a.sqrt() + c_out * head.double()
+            torch.testing.assert_close(got, want, rtol=1e-4, atol=1e-5)
+            if sd == 1.0:
+                vform = a.sqrt() * x.double() + (1 - a).sqrt() * head.double()
+                torch.testing.assert_close(got, vform, rtol=1e-4, atol=1e-5)
+    bad = dataclasses.replace(
+        base, denoiser=dataclasses.replace(base.denoiser, output="edm", sigma_data=0.0)
+    )
+    with pytest.raises(ValueError, match="sigma_data must be > 0"):
         build_model(bad, hand=stand_in_hand)
