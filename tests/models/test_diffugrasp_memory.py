@@ -63,6 +63,7 @@ def test_shared_memory_equals_repeated_memory(
 def test_training_gradients_match_reference(stand_in_hand, make_small_config, one_thread):
     """The training call (``scene=``) takes gradients through everything, the same as
     ``nn.TransformerDecoder`` does, parameters and scene features alike."""
+    torch.manual_seed(0)  # the same weights whatever ran before
     model = build_model(make_small_config(), hand=stand_in_hand).train()
     den = model.denoiser
     with torch.no_grad():
@@ -87,7 +88,10 @@ def test_training_gradients_match_reference(stand_in_hand, make_small_config, on
     assert set(ref) - {"scene.tokens"} == trainable  # the reference reaches every parameter
     assert set(ours) == set(ref)
     for name in ref:
-        torch.testing.assert_close(ours[name], ref[name], rtol=1e-4, atol=1e-6, msg=name)
+        # float32 sums in a different order: an entry may differ by ~1e-6 of the largest one.
+        scale = float(ref[name].abs().max())
+        torch.testing.assert_close(ours[name], ref[name], rtol=1e-4, atol=1e-5 * scale + 1e-7,
+                                   msg=name)  # fmt: skip
 
 
 def test_batch_mismatch_is_an_error(stand_in_hand, make_small_config, one_thread):
