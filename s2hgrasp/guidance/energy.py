@@ -73,7 +73,7 @@ from s2hgrasp.geometry.knn import (
 from s2hgrasp.grasps import energy as synth_energy
 from s2hgrasp.hand.lbs import axis_angle_to_matrix
 from s2hgrasp.hand.params import BETAS, GLOBAL_ORIENT, HAND_DIM, HAND_POSE, TRANSL
-from s2hgrasp.hand.zones import FINGERTIP_ZONES
+from s2hgrasp.hand.zones import fingertip_labels
 
 __all__ = [
     "ObjectSurface",
@@ -668,10 +668,13 @@ def fingertip_energy(
 
 def fingertip_positions(hand, vertex_ids: Tensor | None) -> Tensor:
     """(V',) long: the fingertip 0..4 of each scored vertex (``vertex_ids``, None: all), −1
-    for the vertices of no distal-phalanx zone."""
-    labels = torch.full((hand.num_vertices,), -1, dtype=torch.long)
-    for i, name in enumerate(FINGERTIP_ZONES):
-        labels[hand.contact_zones[name].cpu()] = i
+    for the vertices of no distal-phalanx zone (:func:`s2hgrasp.hand.zones.fingertip_labels`,
+    the metrics' labels; computed once per hand)."""
+    cache = _hand_cache(hand)
+    if "fingertip_labels" not in cache:
+        labels = fingertip_labels(zones=hand.contact_zones, num_vertices=hand.num_vertices)
+        cache["fingertip_labels"] = torch.from_numpy(labels)
+    labels = cache["fingertip_labels"]
     return labels if vertex_ids is None else labels[vertex_ids.cpu()]
 
 
