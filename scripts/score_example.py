@@ -16,7 +16,9 @@ scene goes through ``scripts/sample.py``'s own path (``prepare_scene``, then
 ``s2hgrasp.metrics`` against the true mesh: penetration depth (cm), GraspTTA penetration volume
 (cm³), table penetration, contact (a vertex within 5 mm), fingertips within 5 mm (distal
 phalanx zones) and, with ``--sim``, the simulation displacement (cm; gravity along −table
-normal, as ``scripts/eval.py``). ``key=value`` overrides reach ``SamplingConfig``
+normal, as ``scripts/eval.py``), and the spread of each scene's grasps
+(``s2hgrasp.metrics.cloud_diversity``: wrist spread in cm, mean pairwise rotation in degrees,
+distinct grasps among the ``--num``). ``key=value`` overrides reach ``SamplingConfig``
 (``guidance.scale=0.03``); use them to tune guidance on these scenes, never on a benchmark
 test split.
 """
@@ -164,6 +166,7 @@ def main(argv: list[str] | None = None) -> int:
     from s2hgrasp.capture.preprocess import PreprocessConfig, prepare_scene
     from s2hgrasp.config import load_config
     from s2hgrasp.data.builder import table_plane_in_camera
+    from s2hgrasp.evaluation.run import per_cloud_diversity
     from s2hgrasp.inference import generate_grasps
     from s2hgrasp.metrics import score_grasps
     from s2hgrasp.pretrained import SHIPPED_CHECKPOINT
@@ -182,7 +185,7 @@ def main(argv: list[str] | None = None) -> int:
     header = (
         f"{'mode':8s} {'scene':14s} {'wall s':>7s} {'depth cm':>8s} {'vol cm3':>8s} "
         f"{'table ok%':>9s} {'contact%':>8s} {'3tips%':>7s} {'dist mm':>8s} {'clear mm':>8s}"
-        f" {'disp cm':>7s}"
+        f" {'disp cm':>7s} {'wrist cm':>8s} {'rot deg':>7s} {'distinct':>8s}"
     )
     metric_names = ("penetration_depth", "penetration_volume", "contact", "table_penetration")
     if args.sim:
@@ -219,6 +222,7 @@ def main(argv: list[str] | None = None) -> int:
             )
             from scipy.spatial import cKDTree
 
+            div = per_cloud_diversity(hands=np.asarray(g.hand)[None], hand=model.hand)[0]
             tree = cKDTree(scene.object_cloud.astype(np.float64))
             dist = [tree.query(v.astype(np.float64))[0].min() for v in g.vertices]
             clear = [scene.heights(v).min() for v in g.vertices]
@@ -232,18 +236,23 @@ def main(argv: list[str] | None = None) -> int:
                 1000 * np.mean(dist),
                 1000 * np.mean(clear),
                 np.mean([x.displacement_cm for x in m]) if args.sim else float("nan"),
+                100 * div.wrist_spread,
+                np.rad2deg(div.rotation_spread),
+                div.distinct,
             )
             rows.append(row)
             print(
                 f"{mode:8s} {name:14s} {row[0]:7.2f} {row[1]:8.3f} {row[2]:8.3f} {row[3]:9.1f} "
-                f"{row[4]:8.1f} {row[5]:7.1f} {row[6]:8.2f} {row[7]:8.2f} {row[8]:7.2f}",
+                f"{row[4]:8.1f} {row[5]:7.1f} {row[6]:8.2f} {row[7]:8.2f} {row[8]:7.2f} "
+                f"{row[9]:8.2f} {row[10]:7.1f} {row[11]:8d}",
                 flush=True,
             )
         if len(rows) > 1:
             r = np.mean(rows, axis=0)
             print(
                 f"{mode:8s} {'mean':14s} {r[0]:7.2f} {r[1]:8.3f} {r[2]:8.3f} {r[3]:9.1f} "
-                f"{r[4]:8.1f} {r[5]:7.1f} {r[6]:8.2f} {r[7]:8.2f} {r[8]:7.2f}",
+                f"{r[4]:8.1f} {r[5]:7.1f} {r[6]:8.2f} {r[7]:8.2f} {r[8]:7.2f} "
+                f"{r[9]:8.2f} {r[10]:7.1f} {r[11]:8.2f}",
                 flush=True,
             )
     return 0
