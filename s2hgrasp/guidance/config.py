@@ -19,8 +19,11 @@ beside every result (``grasps.json`` of ``scripts/sample.py``, ``summary.json`` 
   limits.
 
 The energy (``s2hgrasp.guidance.energy``) sees only the input cloud: object points (the labelled
-ones, or those more than ``object_height`` above the table plane), the model's completion, and a
-table plane (the caller's, a fit to the labelled table points, or the model's regressed plane).
+ones, or those more than ``object_height`` above the table plane), an estimate of the unseen
+back of the object (``object_estimate``: "mirror", the default, reflects the object points
+through a vertical plane behind them, ``s2hgrasp.guidance.symmetry``; "completion" adds the
+model's completion points instead; "both" adds both), and a table plane (the caller's, a fit to
+the labelled table points, or the model's regressed plane).
 A scene with fewer than ``min_object_points`` object points is sampled without guidance.
 
 Diversity: ``weights.repulsion`` (0, off, by default) adds a repulsive kernel between the K
@@ -38,10 +41,17 @@ from typing import Literal
 
 from s2hgrasp.guidance.energy import EnergyWeights
 
-__all__ = ["GUIDANCE_MODES", "GuidanceConfig", "GuidanceMode", "default_energy_weights"]
+__all__ = [
+    "GUIDANCE_MODES",
+    "OBJECT_ESTIMATES",
+    "GuidanceConfig",
+    "GuidanceMode",
+    "default_energy_weights",
+]
 
 GuidanceMode = Literal["none", "guided", "refined"]
 GUIDANCE_MODES: tuple[str, ...] = ("none", "guided", "refined")
+OBJECT_ESTIMATES: tuple[str, ...] = ("mirror", "completion", "both")
 
 
 def default_energy_weights() -> EnergyWeights:
@@ -85,6 +95,10 @@ class GuidanceConfig:
     None; after guidance (and refinement) every hand is lifted along the table normal until
     all its vertices are at least this far above the table plane
     (:func:`s2hgrasp.guidance.guided.lift_above_table`); None leaves hands where they are.
+    object_estimate: what stands for the unseen back of the object beside the observed points:
+    "mirror" (the observed points reflected through a vertical plane through the centroid of
+    the model's completion, or through :func:`s2hgrasp.guidance.symmetry.view_centre` without
+    one), "completion" (the model's completion points), or "both".
     """
 
     mode: GuidanceMode = "refined"
@@ -105,6 +119,7 @@ class GuidanceConfig:
     inside: str = "nearest"
     completion_offset: float = 0.0
     table_clearance: float | None = 0.001
+    object_estimate: str = "mirror"
 
     def validate(self) -> None:
         if self.mode not in GUIDANCE_MODES:
@@ -134,6 +149,11 @@ class GuidanceConfig:
         if self.inside not in ("winding", "both", "nearest"):
             raise ValueError(
                 f"guidance inside must be winding, both or nearest, got {self.inside!r}"
+            )
+        if self.object_estimate not in OBJECT_ESTIMATES:
+            raise ValueError(
+                f"guidance object_estimate must be one of {', '.join(OBJECT_ESTIMATES)}, got "
+                f"{self.object_estimate!r}"
             )
         if self.table_clearance is not None and not 0 <= self.table_clearance <= 0.05:
             raise ValueError(

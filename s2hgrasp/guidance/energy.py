@@ -475,7 +475,7 @@ def winding_number(query: Tensor, surface: ObjectSurface, *, chunk: int = 2048) 
     about 1 inside a closed, outward-oriented sample and 0 outside, ½ on the surface.
     |p_i − q| is floored at the point's own disc radius √(a_i/π), so a query next to a
     sample does not blow up. query: (B, Q, 3) float, metres; surface: with ``areas``.
-    Returns (B, Q), no gradient; queries are taken ``chunk`` at a time (memory B·chunk·M).
+    Returns (B, Q), no gradient; queries are taken ``chunk`` at a time (memory 3·B·chunk·M).
     """
     _check_cloud("query", query)
     if surface.areas is None:
@@ -484,16 +484,17 @@ def winding_number(query: Tensor, surface: ObjectSurface, *, chunk: int = 2048) 
     if query.shape[0] != p.shape[0]:
         raise ValueError(f"query has {query.shape[0]} scenes, the surface {p.shape[0]}")
     floor2 = (a / torch.pi)[:, None, :]  # (B, 1, M)
-    pn = (p * n).sum(-1)[:, None, :]  # (B, 1, M)
-    pp = p.square().sum(-1)[:, None, :]
     out = []
     with torch.no_grad():
         q_all = query.detach().to(p.dtype)
         for start in range(0, q_all.shape[1], chunk):
             q = q_all[:, start : start + chunk]  # (B, C, 3)
-            dot = pn - q @ n.transpose(1, 2)  # (p − q)·n: (B, C, M)
-            r2 = pp + q.square().sum(-1, keepdim=True) - 2.0 * q @ p.transpose(1, 2)
-            r2 = torch.maximum(r2, floor2)
+            # The offsets themselves, not |p|² + |q|² − 2 p·q: that form cancels in float32
+            # near the samples, where 1/r³ magnifies the error, and its rounding changes with
+            # the matrix product's shape (the chunk).
+            d = p[:, None, :, :] - q[:, :, None, :]  # (B, C, M, 3)
+            dot = (d * n[:, None]).sum(-1)  # (p − q)·n: (B, C, M)
+            r2 = torch.maximum(d.square().sum(-1), floor2)
             out.append((a[:, None, :] * dot / (4.0 * torch.pi * r2 * r2.sqrt())).sum(-1))
     return torch.cat(out, dim=1).to(query.dtype)
 

@@ -11,8 +11,11 @@ Used by :func:`s2hgrasp.sampling.sample_grasps`; the settings are
   the small model's regressed plane is off by about a centimetre at the object while the
   fit is exact to the sensor noise; both are input-only.
   The object points are the labelled object points (1 labels), or without labels the points
-  more than ``object_height`` above that plane, ∪ the model's completion points above the
-  plane (S2HGrasp's GSP, a two-stage pipeline's PCN). They are subsampled (or repeated) to one
+  more than ``object_height`` above that plane, ∪ an estimate of the unseen back
+  (``GuidanceConfig.object_estimate``): those points mirrored through a vertical plane behind
+  them (``s2hgrasp.guidance.symmetry``; the centre is the centroid of the model's completion
+  points above the plane when there are any), and/or the completion points themselves
+  (S2HGrasp's GSP, a two-stage pipeline's PCN). They are subsampled (or repeated) to one
   size per batch, at most ``surface_points``, with a generator seeded from the sampling
   generator's seed (so guidance does not shift the sampling's random stream), and given normals
   (``object_surface``). A scene with fewer than ``min_object_points`` observed object points,
@@ -48,6 +51,7 @@ from s2hgrasp.guidance.energy import (
     object_surface,
     pull_vertex_ids,
 )
+from s2hgrasp.guidance.symmetry import mirror_points
 from s2hgrasp.hand.params import BETAS, HAND_DIM, HAND_POSE, TRANSL
 
 __all__ = [
@@ -162,10 +166,22 @@ def guidance_problem(
             observed.append(len(objects[-1]))
             continue
         observed.append(len(obj))
+        comp = None
         if completion is not None:
             comp = completion[b].detach().float()
-            obj = torch.cat([obj, comp[comp @ plane[:3] + plane[3] > 0]])
-        objects.append(obj)
+            comp = comp[comp @ plane[:3] + plane[3] > 0]
+            if len(comp) == 0:
+                comp = None
+        back = []
+        if config.object_estimate in ("mirror", "both"):
+            centre = comp.mean(0) if comp is not None else None
+            try:
+                back.append(mirror_points(obj, plane=plane, centre=centre))
+            except ValueError as err:  # a camera straight above the object: no mirror plane
+                _warn(f"scene {b}: {err}; not mirrored")
+        if config.object_estimate in ("completion", "both") and comp is not None:
+            back.append(comp)
+        objects.append(torch.cat([obj, *back]))
     M = min(config.surface_points, max(len(o) for o in objects))
     gen = _subset_generator(generator, device)
     picked, seen = [], []

@@ -91,7 +91,8 @@ def test_inside_modes_and_chunks(sphere):
     assert both.areas is not None and both.inside_rule == "both"
     with pytest.raises(ValueError, match="inside must be"):
         object_surface(pts, max_points=None, inside="vote")
-    q = CENTRE + torch.randn(1, 257, 3) * 0.04
+    q = CENTRE + torch.randn(1, 257, 3, generator=torch.Generator().manual_seed(5)) * 0.04
+    q[0, :16] = pts[0, :16] + 1e-4  # next to samples, where 1/r³ is largest
     torch.testing.assert_close(winding_number(q, sphere, chunk=10), winding_number(q, sphere))
     with pytest.raises(ValueError, match="needs surface.areas"):
         winding_number(q, ObjectSurface(points=pts, normals=sphere.normals))

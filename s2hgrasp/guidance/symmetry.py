@@ -1,0 +1,104 @@
+"""The unseen back of an object from its seen front, by mirror symmetry.
+
+A single view sees the front of the object; the energy of guidance must also know where the
+back is, or a hand that reaches behind the object sinks into it unnoticed. Most objects that
+stand on a table are mirror symmetric about some vertical plane (bottles, cans, cups, boxes,
+fruit, most tools lying flat), and for a rotationally symmetric object every vertical plane
+through its axis is one. Classical shape completion for grasping uses this prior (Bohg et al.,
+"Mind the gap", ICRA 2011): reflect the observed points through a vertical plane behind them.
+
+Here the plane contains the table normal n, passes through a centre c, and faces the camera:
+its normal u is the horizontal part (perpendicular to n) of the ray from the camera to c. A
+point p maps to p − 2((p − c)·u) u: its height above the table and its position across the
+view are kept, its depth is reflected about c. Only c's depth along u matters.
+
+The centre is the centroid of a model's completion when there is one (the completion is a rough
+surface, but its centroid is within about 1 cm of the true one on the project's test captures).
+Without one (a one-pass generator, or none predicted), :func:`view_centre` estimates it from the
+observed points alone under a vertical-cylinder assumption: for a cylinder of radius R seen from
+the side, points spread evenly across the image width span 2R laterally and their mean lies
+πR/4 in front of the axis, so c = mean + (π/4)·(half the lateral extent)·u.
+
+Measured with the shipped model on 18 scenes outside every benchmark split (``scripts/
+score_example.py``'s duck, seven procedural objects of seeds 90001+ and nine pybullet meshes;
+8 refined grasps each, against the true meshes): observed points ∪ the completion give depth
+0.73 cm, volume 3.25 cm³, ≥ 3 fingertips 40%, displacement 1.55 cm; observed ∪ mirrored
+(completion centroid as centre) 0.34 cm, 2.74 cm³, 69%, 1.56 cm; observed ∪ mirrored about
+:func:`view_centre` 0.37 cm, 2.86 cm³, 62%, 1.26 cm.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+from torch import Tensor
+
+__all__ = ["CYLINDER_DEPTH", "mirror_points", "mirror_direction", "view_centre"]
+
+CYLINDER_DEPTH = math.pi / 4
+"""Mean depth of a vertical cylinder's visible points in front of its axis, in radii."""
+
+
+def _check(points: Tensor, plane: Tensor) -> Tensor:
+    if not isinstance(points, Tensor) or points.ndim != 2 or points.shape[-1] != 3:
+        shape = tuple(points.shape) if isinstance(points, Tensor) else type(points).__name__
+        raise ValueError(f"points must be (N, 3), got {shape}")
+    if len(points) == 0:
+        raise ValueError("points must not be empty")
+    if not bool(torch.isfinite(points).all()):
+        raise ValueError("points must be finite")
+    if plane.shape != (4,):
+        raise ValueError(f"plane must be (4,) [n, d], got {tuple(plane.shape)}")
+    n = plane[:3].to(points.dtype)
+    norm = n.norm()
+    if not bool(torch.isfinite(norm)) or float(norm) < 1e-9:
+        raise ValueError("plane normal must be finite and non-zero")
+    return n / norm
+
+
+def mirror_direction(at: Tensor, plane: Tensor, viewpoint: Tensor | None = None) -> Tensor:
+    """(3,) unit u: the horizontal (⊥ the plane's normal) direction from ``viewpoint`` (default
+    the camera-frame origin) to the point ``at`` (3,). Raises when the camera looks straight
+    down on ``at`` (no horizontal direction)."""
+    n = _check(at.reshape(1, 3), plane)
+    eye = torch.zeros(3, dtype=at.dtype, device=at.device) if viewpoint is None else viewpoint
+    ray = at - eye.to(at)
+    horizontal = ray - (ray @ n) * n
+    length = horizontal.norm()
+    if float(length) < 1e-6 * max(float(ray.norm()), 1e-12):
+        raise ValueError("the camera looks straight down on the object: no mirror plane")
+    return horizontal / length
+
+
+def view_centre(points: Tensor, plane: Tensor, viewpoint: Tensor | None = None) -> Tensor:
+    """(3,) the object's centre from its observed points (N, 3) alone (module docstring): their
+    mean moved back along :func:`mirror_direction` by π/4 of half their lateral extent."""
+    n = _check(points, plane)
+    mean = points.mean(0)
+    u = mirror_direction(mean, plane, viewpoint)
+    across = torch.linalg.cross(n, u)
+    lateral = points @ across
+    half = 0.5 * (lateral.max() - lateral.min())
+    return mean + CYLINDER_DEPTH * half * u
+
+
+def mirror_points(
+    points: Tensor,
+    *,
+    plane: Tensor,
+    centre: Tensor | None = None,
+    viewpoint: Tensor | None = None,
+) -> Tensor:
+    """The observed object points (N, 3) reflected through the vertical plane of the module
+    docstring: (N, 3), same dtype. plane: (4,) table plane [n, d] (n need not be unit);
+    centre: (3,) a point of the mirror plane (default :func:`view_centre`); viewpoint: (3,)
+    camera position (default the origin, the camera frame's)."""
+    _check(points, plane)
+    if centre is None:
+        centre = view_centre(points, plane, viewpoint)
+    centre = centre.to(points)
+    if centre.shape != (3,) or not bool(torch.isfinite(centre).all()):
+        raise ValueError(f"centre must be a finite (3,), got {tuple(centre.shape)}")
+    u = mirror_direction(centre, plane, viewpoint)
+    return points - 2.0 * ((points - centre) @ u)[:, None] * u

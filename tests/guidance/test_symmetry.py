@@ -1,0 +1,154 @@
+"""The mirrored back of a seen object (``s2hgrasp.guidance.symmetry``): analytic cylinders,
+reflection invariants, bad input, and what guidance sees with it."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+import torch
+
+from s2hgrasp.guidance import guided
+from s2hgrasp.guidance.config import GuidanceConfig
+from s2hgrasp.guidance.symmetry import mirror_direction, mirror_points, view_centre
+from s2hgrasp.hand import load_hand
+from s2hgrasp.models.synthetic import make_synthetic_batch
+
+# Camera frame: the camera at the origin looking along +z, "up" is −y; the table is y = 0.10.
+PLANE = torch.tensor([0.0, -1.0, 0.0, 0.10], dtype=torch.float64)
+AXIS = torch.tensor([0.05, 0.0, 0.50], dtype=torch.float64)  # a point of the cylinder's axis
+R = 0.04
+
+
+def _cylinder(n: int, *, seed: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """(points, visible) of a vertical cylinder's side, uniform in angle and height."""
+    gen = torch.Generator().manual_seed(seed)
+    phi = 2 * math.pi * torch.rand(n, generator=gen, dtype=torch.float64)
+    y = -0.05 + 0.15 * torch.rand(n, generator=gen, dtype=torch.float64)
+    radial = torch.stack([torch.cos(phi), torch.zeros(n, dtype=torch.float64), torch.sin(phi)], 1)
+    pts = AXIS + R * radial
+    pts[:, 1] = y
+    visible = ((-pts) * radial).sum(1) > 0  # the outward normal faces the camera
+    return pts, visible
+
+
+def _radius(points: torch.Tensor) -> torch.Tensor:
+    d = points - AXIS
+    return torch.sqrt(d[:, 0] ** 2 + d[:, 2] ** 2)
+
+
+def test_the_mirrored_front_of_a_cylinder_is_its_back():
+    pts, visible = _cylinder(4000, seed=0)
+    front = pts[visible]
+    back = mirror_points(front, plane=PLANE, centre=AXIS)
+    assert torch.allclose(_radius(back), torch.full((len(back),), R, dtype=torch.float64))
+    assert torch.equal(back[:, 1], front[:, 1])  # heights above the table kept
+    # Every mirrored point faces away from the camera, and together they cover the hidden
+    # side: each 10° sector of the back has points.
+    radial = back - AXIS
+    radial[:, 1] = 0
+    assert bool(((-back) * radial).sum(1).lt(1e-9).all())
+    hidden_angles = torch.atan2(radial[:, 2], radial[:, 0])
+    hidden = pts[~visible] - AXIS
+    want = torch.atan2(hidden[:, 2], hidden[:, 0])
+    bins = torch.linspace(float(want.min()), float(want.max()), 19, dtype=torch.float64)
+    counts = torch.histc(hidden_angles, bins=18, min=float(bins[0]), max=float(bins[-1]))
+    assert bool((counts > 0).all())
+
+
+def test_the_view_centre_of_a_cylinder_is_near_its_axis():
+    # A depth camera's pixels spread evenly across the view: the visible points are uniform in
+    # the lateral coordinate (x here, the camera looks along +z at the axis' side).
+    gen = torch.Generator().manual_seed(1)
+    n = 3000
+    u = mirror_direction(AXIS, PLANE)
+    across = torch.linalg.cross(PLANE[:3] / PLANE[:3].norm(), u)
+    s = R * (2 * torch.rand(n, generator=gen, dtype=torch.float64) - 1)
+    depth = torch.sqrt(R**2 - s**2)
+    y = -0.05 + 0.15 * torch.rand(n, generator=gen, dtype=torch.float64)
+    axis_floor = AXIS.clone()
+    pts = axis_floor + s[:, None] * across - depth[:, None] * u
+    pts[:, 1] = y
+    c = view_centre(pts, PLANE)
+    err = c - AXIS
+    err[1] = 0.0  # only the horizontal position is an estimate
+    assert float(err.norm()) < 0.05 * R
+    # The mirror about it puts the back within a few millimetres of the true back.
+    back = mirror_points(pts, plane=PLANE)
+    assert float((_radius(back) - R).abs().max()) < 0.15 * R
+
+
+def test_reflection_invariants():
+    gen = torch.Generator().manual_seed(2)
+    pts = AXIS + 0.05 * torch.randn(200, 3, generator=gen, dtype=torch.float64)
+    centre = AXIS + torch.tensor([0.01, -0.02, 0.03], dtype=torch.float64)
+    once = mirror_points(pts, plane=PLANE, centre=centre)
+    twice = mirror_points(once, plane=PLANE, centre=centre)
+    assert torch.allclose(twice, pts, atol=1e-12)
+    n = PLANE[:3] / PLANE[:3].norm()
+    assert torch.allclose(once @ n, pts @ n, atol=1e-12)  # heights
+    u = mirror_direction(centre, PLANE)
+    across = torch.linalg.cross(n, u)
+    assert torch.allclose(once @ across, pts @ across, atol=1e-12)
+    assert torch.allclose((once - centre) @ u, -((pts - centre) @ u), atol=1e-12)
+    # The plane normal's scale does not matter; points on the mirror plane stay put.
+    scaled = mirror_points(pts, plane=3.0 * PLANE, centre=centre)
+    assert torch.allclose(scaled, once, atol=1e-12)
+    on_plane = centre + 0.02 * torch.stack([n, across, n + across])
+    assert torch.allclose(mirror_points(on_plane, plane=PLANE, centre=centre), on_plane)
+
+
+def test_bad_input_raises_clear_errors():
+    pts, _ = _cylinder(50, seed=3)
+    with pytest.raises(ValueError, match="empty"):
+        mirror_points(pts[:0], plane=PLANE)
+    bad = pts.clone()
+    bad[3, 0] = float("nan")
+    with pytest.raises(ValueError, match="finite"):
+        mirror_points(bad, plane=PLANE)
+    with pytest.raises(ValueError, match=r"\(N, 3\)"):
+        mirror_points(pts[:, :2], plane=PLANE)
+    with pytest.raises(ValueError, match="plane normal"):
+        mirror_points(pts, plane=torch.zeros(4, dtype=torch.float64))
+    # The camera straight above the centre: every vertical plane through it faces the camera.
+    above = torch.tensor([0.0, 0.30, 0.0], dtype=torch.float64)
+    with pytest.raises(ValueError, match="straight down"):
+        mirror_points(pts, plane=PLANE, centre=above)
+    with pytest.raises(ValueError, match="object_estimate"):
+        GuidanceConfig(object_estimate="hull").validate()
+
+
+def test_guidance_sees_the_mirrored_back():
+    hand = load_hand("open")
+    batch = make_synthetic_batch(
+        batch_size=1, num_points=400, hand=hand, generator=torch.Generator().manual_seed(4)
+    )
+    labels = batch["point_labels"][0]
+    seen = batch["points"][0][labels == 1].double()
+    plane = batch["table_plane"][0].double()
+    u = mirror_direction(seen.mean(0), plane)
+
+    def surface_depths(estimate: str, completion=None) -> torch.Tensor:
+        problem = guided.guidance_problem(
+            points=batch["points"],
+            point_labels=batch["point_labels"],
+            completion=completion,
+            table_plane=batch["table_plane"],
+            model_plane=None,
+            hand=hand,
+            config=GuidanceConfig(object_estimate=estimate, surface_points=2048),
+            generator=torch.Generator().manual_seed(0),
+        )
+        return problem.surface.points[0].double() @ u
+
+    far = float((seen @ u).max())
+    only_seen = surface_depths("completion")  # no completion given: the observed points only
+    assert float(only_seen.max()) <= far + 1e-6
+    mirrored = surface_depths("mirror")
+    assert float(mirrored.max()) > far + 0.005  # a back behind everything the camera saw
+    # With a completion, its centroid is the mirror's centre: the back follows it.
+    centre = seen.mean(0) + 0.03 * u
+    completion = (centre + 0.001 * torch.randn(64, 3, dtype=torch.float64)).float()[None]
+    with_completion = surface_depths("mirror", completion)
+    want = 2 * float(centre @ u) - float((seen @ u).min())
+    assert float(with_completion.max()) == pytest.approx(want, abs=2e-3)
