@@ -107,7 +107,7 @@ class GuidanceConfig:
     scale: float = 0.02
     clip: float = 0.02
     refine_steps: int = 30
-    refine_lr: float = 0.01
+    refine_lr: float = 0.015
     prior_weight: float = 1.0
     clamp_joint_limits: bool = True
     vertex_samples: int = 256
