@@ -91,6 +91,14 @@ def _parser() -> argparse.ArgumentParser:
         type=float,
         help="weight of the repulsion between a scene's grasps in guidance (default 0: off)",
     )
+    p.add_argument(
+        "--guidance-set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="a GuidanceConfig setting for every method, e.g. object_estimate=completion "
+        "or weights.fingertips=15 (repeatable)",
+    )
     p.add_argument("--batch-size", type=int, default=16, help="scenes per sampling batch")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--metrics", default="all", help="comma-separated metric names, or all")
@@ -158,6 +166,9 @@ def _check_args(args: argparse.Namespace) -> Path:
         fail(f"--eta must be >= 0, got {args.eta}")
     if args.repulsion is not None and not args.repulsion >= 0:
         fail(f"--repulsion must be >= 0, got {args.repulsion}")
+    for item in args.guidance_set:
+        if "=" not in item or item.startswith("mode="):
+            fail(f"--guidance-set takes KEY=VALUE (not mode: use --guidance), got {item!r}")
     for flag, folder in (("--objects", args.objects), ("--data", args.data)):
         if folder is not None and not Path(folder).is_dir():
             fail(f"{flag} {folder} is not a folder")
@@ -214,16 +225,19 @@ def main(argv: list[str] | None = None) -> int:
         removed = EVAL_OUTPUTS.clear(out)
         if removed:
             print(f"removed {len(removed)} outputs of a previous evaluation from {out}")
+    from s2hgrasp.config import load_config
     from s2hgrasp.evaluation.run import EvalOptions, run_evaluation_cli
     from s2hgrasp.guidance.config import GuidanceConfig
     from s2hgrasp.sampling import SamplingConfig
 
     shard = Shard.parse(args.shard)
+    guidance = load_config(GuidanceConfig, None, (f"mode={args.guidance}", *args.guidance_set))
+    guidance.validate()
     sampling = SamplingConfig(
         sampler=args.sampler,
         steps=args.steps,
         eta=args.eta,
-        guidance=GuidanceConfig(mode=args.guidance),
+        guidance=guidance,
     )
     if args.repulsion is not None:
         sampling.guidance.weights.repulsion = args.repulsion

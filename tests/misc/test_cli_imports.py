@@ -34,6 +34,12 @@ CASES = [
     ("sample", ["--input", "{ply}", "--out", "/proc/s2h/x"], 2, "cannot write in /proc"),
     ("sample", ["--input", "{ply}", "--out", "{tmp}/o", "--num", "0"], 2, "--num must be"),
     ("eval", ["--checkpoint", "/nonexistent.pt", "--split", "view"], 2, "does not exist"),
+    (
+        "eval",
+        ["--checkpoint", "{ply}", "--split", "view", "--guidance-set", "object_estimate"],
+        2,
+        "--guidance-set takes KEY=VALUE",
+    ),
     ("train", ["--config", "/nonexistent.yaml"], 2, "does not exist"),
     ("train", ["--resume", "/nonexistent.pt"], 2, "does not exist"),
     ("build_dataset", ["--config", "/nonexistent.yaml"], 2, "does not exist"),
