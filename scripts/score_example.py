@@ -1,7 +1,8 @@
 """Score sampled grasps on the example capture against its true mesh, per guidance mode.
 
     python scripts/score_example.py [--checkpoint CKPT] [--num 16] [--modes none,guided,refined]
-        [--procedural 0] [--real 0] [--sim] [--seed 0] [--threads 2] [key=value ...]
+        [--procedural 0] [--real 0] [--sim] [--true-surface] [--seed 0] [--threads 2]
+        [key=value ...]
 
 The example capture (``data/examples/duck_on_table.ply``) is pybullet's duck ray-cast by
 ``s2hgrasp.capture.example``; its mesh and camera are rebuilt here from the same code and
@@ -20,12 +21,15 @@ normal, as ``scripts/eval.py``), and the spread of each scene's grasps
 (``s2hgrasp.metrics.cloud_diversity``: wrist spread in cm, mean pairwise rotation in degrees,
 distinct grasps among the ``--num``). ``key=value`` overrides reach ``SamplingConfig``
 (``guidance.scale=0.03``); use them to tune guidance on these scenes, never on a benchmark
-test split.
+test split. ``--true-surface`` is a diagnostic: guidance's completion is replaced by 1024 points
+on the true mesh, so the rows say how far a perfect completion would take guidance (an upper
+bound no user has; with ``guidance.object_estimate=completion`` it is what guidance sees).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import inspect
 import math
 import sys
@@ -139,6 +143,40 @@ def _tip_labels(hand) -> np.ndarray:
     return fingertip_labels(zones=hand.contact_zones, num_vertices=hand.num_vertices)
 
 
+def _true_surface(mesh, extrinsic: np.ndarray, count: int = 1024) -> np.ndarray:
+    """(count, 3) points spread evenly on the true mesh, camera frame (``--true-surface``)."""
+    import trimesh
+
+    tm = trimesh.Trimesh(mesh.vertices, mesh.faces, process=False)
+    pts, _ = trimesh.sample.sample_surface(tm, count, seed=0)
+    return np.asarray(pts) @ extrinsic[:3, :3].T + extrinsic[:3, 3]
+
+
+@contextlib.contextmanager
+def _completion_replaced(points: np.ndarray | None):
+    """With ``points`` (--true-surface), guidance's completion is those points instead of the
+    model's: a diagnostic of what the completion costs, never a generator's input."""
+    if points is None:
+        yield
+        return
+    import torch
+
+    import s2hgrasp.guidance.guided as guided
+
+    real = guided.guidance_problem
+
+    def patched(**kwargs):
+        ref = kwargs["points"]
+        kwargs["completion"] = torch.as_tensor(points, dtype=ref.dtype, device=ref.device)[None]
+        return real(**kwargs)
+
+    guided.guidance_problem = patched
+    try:
+        yield
+    finally:
+        guided.guidance_problem = real
+
+
 @main_wrapper("score_example.py")
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -150,6 +188,11 @@ def main(argv: list[str] | None = None) -> int:
         "--real", type=int, default=0, help=f"pybullet meshes to add (0-{len(REAL_MESHES)})"
     )
     p.add_argument("--sim", action="store_true", help="also score the simulation displacement")
+    p.add_argument(
+        "--true-surface",
+        action="store_true",
+        help="diagnostic upper bound: guidance's completion is 1024 points of the true mesh",
+    )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--threads", type=int, default=2, help="torch threads (timing)")
     p.add_argument("overrides", nargs="*", help="key=value overrides of SamplingConfig")
@@ -197,16 +240,18 @@ def main(argv: list[str] | None = None) -> int:
         )
         rows = []
         for name, scene, mesh, extrinsic, plane in scenes:
+            truth = _true_surface(mesh, extrinsic) if args.true_surface else None
             t0 = time.perf_counter()
-            g = generate_grasps(
-                scene.points,
-                model,
-                num=args.num,
-                config=config,
-                seed=args.seed,
-                point_labels=scene.labels,
-                table_plane=scene.table_plane,
-            )
+            with _completion_replaced(truth):
+                g = generate_grasps(
+                    scene.points,
+                    model,
+                    num=args.num,
+                    config=config,
+                    seed=args.seed,
+                    point_labels=scene.labels,
+                    table_plane=scene.table_plane,
+                )
             wall = time.perf_counter() - t0
             m = score_grasps(
                 hand_vertices=g.vertices.astype(np.float64),

@@ -98,7 +98,9 @@ class GuidanceConfig:
     object_estimate: what stands for the unseen back of the object beside the observed points:
     "mirror" (the observed points reflected through a vertical plane through the centroid of
     the model's completion, or through :func:`s2hgrasp.guidance.symmetry.view_centre` without
-    one), "completion" (the model's completion points), or "both".
+    one), "completion" (the model's completion points), or "both". mirror_centre: where the
+    mirror plane passes: "completion" (the completion's centroid, else "view") or "view"
+    (:func:`s2hgrasp.guidance.symmetry.view_centre`, from the observed points alone).
     """
 
     mode: GuidanceMode = "refined"
@@ -120,6 +122,7 @@ class GuidanceConfig:
     completion_offset: float = 0.0
     table_clearance: float | None = 0.001
     object_estimate: str = "mirror"
+    mirror_centre: str = "completion"
 
     def validate(self) -> None:
         if self.mode not in GUIDANCE_MODES:
@@ -154,6 +157,10 @@ class GuidanceConfig:
             raise ValueError(
                 f"guidance object_estimate must be one of {', '.join(OBJECT_ESTIMATES)}, got "
                 f"{self.object_estimate!r}"
+            )
+        if self.mirror_centre not in ("completion", "view"):
+            raise ValueError(
+                f"guidance mirror_centre must be completion or view, got {self.mirror_centre!r}"
             )
         if self.table_clearance is not None and not 0 <= self.table_clearance <= 0.05:
             raise ValueError(

@@ -174,7 +174,8 @@ def guidance_problem(
                 comp = None
         back = []
         if config.object_estimate in ("mirror", "both"):
-            centre = comp.mean(0) if comp is not None else None
+            use_comp = comp is not None and config.mirror_centre == "completion"
+            centre = comp.mean(0) if use_comp else None
             try:
                 back.append(mirror_points(obj, plane=plane, centre=centre))
             except ValueError as err:  # a camera straight above the object: no mirror plane

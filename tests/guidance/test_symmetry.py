@@ -128,7 +128,7 @@ def test_guidance_sees_the_mirrored_back():
     plane = batch["table_plane"][0].double()
     u = mirror_direction(seen.mean(0), plane)
 
-    def surface_depths(estimate: str, completion=None) -> torch.Tensor:
+    def surface_depths(estimate: str, completion=None, centre="completion") -> torch.Tensor:
         problem = guided.guidance_problem(
             points=batch["points"],
             point_labels=batch["point_labels"],
@@ -136,7 +136,9 @@ def test_guidance_sees_the_mirrored_back():
             table_plane=batch["table_plane"],
             model_plane=None,
             hand=hand,
-            config=GuidanceConfig(object_estimate=estimate, surface_points=2048),
+            config=GuidanceConfig(
+                object_estimate=estimate, surface_points=2048, mirror_centre=centre
+            ),
             generator=torch.Generator().manual_seed(0),
         )
         return problem.surface.points[0].double() @ u
@@ -152,3 +154,12 @@ def test_guidance_sees_the_mirrored_back():
     with_completion = surface_depths("mirror", completion)
     want = 2 * float(centre @ u) - float((seen @ u).min())
     assert float(with_completion.max()) == pytest.approx(want, abs=2e-3)
+    # mirror_centre "view" ignores the completion: the same back as without one.
+    view = surface_depths("mirror", completion, centre="view")
+    assert float(view.max()) == pytest.approx(float(mirrored.max()), abs=1e-6)
+    # "both": the mirrored back and the completion points.
+    both = surface_depths("both", completion)
+    assert float(both.max()) == pytest.approx(want, abs=2e-3)
+    assert int(((both - float(centre @ u)).abs() < 0.005).sum()) > 32
+    with pytest.raises(ValueError, match="mirror_centre"):
+        GuidanceConfig(mirror_centre="mean").validate()
