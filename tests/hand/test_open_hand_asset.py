@@ -199,10 +199,16 @@ def test_demo_poses(asset, name):
 
 
 def test_rebuild_is_identical(asset):
+    """The shipped asset is what the build script makes: integer and text arrays exactly, float
+    arrays to rounding (BLAS and SIMD paths differ between CPUs in the last bits)."""
     pytest.importorskip("skimage")
     build = bt.build_open_hand()
     for key, value in build.asset.arrays().items():
-        np.testing.assert_array_equal(value, getattr(asset, key), err_msg=key)
+        shipped = getattr(asset, key)
+        if np.issubdtype(np.asarray(value).dtype, np.floating):
+            np.testing.assert_allclose(value, shipped, rtol=1e-9, atol=1e-12, err_msg=key)
+        else:
+            np.testing.assert_array_equal(value, shipped, err_msg=key)
 
 
 def test_render_meshes_draws_geometry(tmp_path):

@@ -107,9 +107,11 @@ def test_overfit_one_batch(stand_in_hand, one_thread, make_small_config):
         cfg, diffusion=dataclasses.replace(cfg.diffusion, num_train_timesteps=100)
     )
     model = build_model(cfg, hand=stand_in_hand)
-    opt = torch.optim.Adam(model.parameters(), lr=2e-3)
+    # lr 1e-3: at 2e-3 the run is chaotic enough that its late losses spike on some CPUs (the
+    # last bits of their float arithmetic differ), at 1e-3 every term falls steadily.
+    opt = torch.optim.Adam(model.parameters(), lr=1e-3)
     history = []
-    for _ in range(150):
+    for _ in range(200):
         losses = model(batch)
         opt.zero_grad()
         losses.total.backward()
