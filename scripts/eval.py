@@ -231,7 +231,10 @@ def main(argv: list[str] | None = None) -> int:
     from s2hgrasp.sampling import SamplingConfig
 
     shard = Shard.parse(args.shard)
-    guidance = load_config(GuidanceConfig, None, (f"mode={args.guidance}", *args.guidance_set))
+    settings = [f"mode={args.guidance}", *args.guidance_set]
+    if args.repulsion is not None:
+        settings.append(f"weights.repulsion={args.repulsion}")
+    guidance = load_config(GuidanceConfig, None, settings)
     guidance.validate()
     sampling = SamplingConfig(
         sampler=args.sampler,
@@ -239,8 +242,6 @@ def main(argv: list[str] | None = None) -> int:
         eta=args.eta,
         guidance=guidance,
     )
-    if args.repulsion is not None:
-        sampling.guidance.weights.repulsion = args.repulsion
     options = EvalOptions(
         samples=args.samples,
         diversity_samples=args.diversity_samples,

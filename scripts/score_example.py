@@ -144,7 +144,8 @@ def _tip_labels(hand) -> np.ndarray:
 
 
 def _true_surface(mesh, extrinsic: np.ndarray, count: int = 1024) -> np.ndarray:
-    """(count, 3) points spread evenly on the true mesh, camera frame (``--true-surface``)."""
+    """(count, 3) points on the true mesh (area-weighted, seeded), camera frame
+    (``--true-surface``)."""
     import trimesh
 
     tm = trimesh.Trimesh(mesh.vertices, mesh.faces, process=False)
@@ -224,7 +225,8 @@ def main(argv: list[str] | None = None) -> int:
     for name, cloud, v, f, extrinsic in _scenes(args.procedural, args.real):
         scene = prepare_scene(cloud, units="m", config=PreprocessConfig())
         mesh = SimpleNamespace(vertices=v, faces=f)
-        scenes.append((name, scene, mesh, extrinsic, table_plane_in_camera(extrinsic)))
+        truth = _true_surface(mesh, extrinsic) if args.true_surface else None
+        scenes.append((name, scene, mesh, extrinsic, table_plane_in_camera(extrinsic), truth))
     header = (
         f"{'mode':8s} {'scene':14s} {'wall s':>7s} {'depth cm':>8s} {'vol cm3':>8s} "
         f"{'table ok%':>9s} {'contact%':>8s} {'3tips%':>7s} {'dist mm':>8s} {'clear mm':>8s}"
@@ -239,8 +241,7 @@ def main(argv: list[str] | None = None) -> int:
             base, guidance=dataclasses.replace(base.guidance, mode=mode.strip())
         )
         rows = []
-        for name, scene, mesh, extrinsic, plane in scenes:
-            truth = _true_surface(mesh, extrinsic) if args.true_surface else None
+        for name, scene, mesh, extrinsic, plane, truth in scenes:
             t0 = time.perf_counter()
             with _completion_replaced(truth):
                 g = generate_grasps(

@@ -43,6 +43,7 @@ from s2hgrasp.guidance.energy import EnergyWeights
 
 __all__ = [
     "GUIDANCE_MODES",
+    "MIRROR_CENTRES",
     "OBJECT_ESTIMATES",
     "GuidanceConfig",
     "GuidanceMode",
@@ -52,6 +53,7 @@ __all__ = [
 GuidanceMode = Literal["none", "guided", "refined"]
 GUIDANCE_MODES: tuple[str, ...] = ("none", "guided", "refined")
 OBJECT_ESTIMATES: tuple[str, ...] = ("mirror", "completion", "both")
+MIRROR_CENTRES: tuple[str, ...] = ("completion", "view")
 
 
 def default_energy_weights() -> EnergyWeights:
@@ -158,9 +160,10 @@ class GuidanceConfig:
                 f"guidance object_estimate must be one of {', '.join(OBJECT_ESTIMATES)}, got "
                 f"{self.object_estimate!r}"
             )
-        if self.mirror_centre not in ("completion", "view"):
+        if self.mirror_centre not in MIRROR_CENTRES:
             raise ValueError(
-                f"guidance mirror_centre must be completion or view, got {self.mirror_centre!r}"
+                f"guidance mirror_centre must be one of {', '.join(MIRROR_CENTRES)}, got "
+                f"{self.mirror_centre!r}"
             )
         if self.table_clearance is not None and not 0 <= self.table_clearance <= 0.05:
             raise ValueError(

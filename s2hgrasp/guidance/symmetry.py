@@ -19,12 +19,12 @@ observed points alone under a vertical-cylinder assumption: for a cylinder of ra
 the side, points spread evenly across the image width span 2R laterally and their mean lies
 πR/4 in front of the axis, so c = mean + (π/4)·(half the lateral extent)·u.
 
-Measured with the shipped model on 18 scenes outside every benchmark split (``scripts/
+Measured with the shipped model on 17 scenes outside every benchmark split (``scripts/
 score_example.py``'s duck, seven procedural objects of seeds 90001+ and nine pybullet meshes;
-8 refined grasps each, against the true meshes): observed points ∪ the completion give depth
-0.73 cm, volume 3.25 cm³, ≥ 3 fingertips 40%, displacement 1.55 cm; observed ∪ mirrored
-(completion centroid as centre) 0.34 cm, 2.74 cm³, 69%, 1.56 cm; observed ∪ mirrored about
-:func:`view_centre` 0.37 cm, 2.86 cm³, 62%, 1.26 cm.
+8 refined grasps each, learning rate 0.015, against the true meshes): observed points ∪ the
+completion give depth 0.53 cm, volume 2.62 cm³, ≥ 3 fingertips 42%, displacement 1.35 cm;
+observed ∪ mirrored (completion centroid as centre) 0.35 cm, 2.87 cm³, 74%, 1.35 cm; observed ∪
+mirrored about :func:`view_centre` 0.36 cm, 3.11 cm³, 57%, 1.25 cm.
 """
 
 from __future__ import annotations
@@ -57,11 +57,8 @@ def _check(points: Tensor, plane: Tensor) -> Tensor:
     return n / norm
 
 
-def mirror_direction(at: Tensor, plane: Tensor, viewpoint: Tensor | None = None) -> Tensor:
-    """(3,) unit u: the horizontal (⊥ the plane's normal) direction from ``viewpoint`` (default
-    the camera-frame origin) to the point ``at`` (3,). Raises when the camera looks straight
-    down on ``at`` (no horizontal direction)."""
-    n = _check(at.reshape(1, 3), plane)
+def _horizontal(at: Tensor, n: Tensor, viewpoint: Tensor | None) -> Tensor:
+    """:func:`mirror_direction` for a unit normal ``n`` (inputs already checked)."""
     eye = torch.zeros(3, dtype=at.dtype, device=at.device) if viewpoint is None else viewpoint
     ray = at - eye.to(at)
     horizontal = ray - (ray @ n) * n
@@ -71,16 +68,26 @@ def mirror_direction(at: Tensor, plane: Tensor, viewpoint: Tensor | None = None)
     return horizontal / length
 
 
+def _view_centre(points: Tensor, n: Tensor, viewpoint: Tensor | None) -> Tensor:
+    """:func:`view_centre` for a unit normal ``n`` (inputs already checked)."""
+    mean = points.mean(0)
+    u = _horizontal(mean, n, viewpoint)
+    lateral = points @ torch.linalg.cross(n, u)
+    half = 0.5 * (lateral.max() - lateral.min())
+    return mean + CYLINDER_DEPTH * half * u
+
+
+def mirror_direction(at: Tensor, plane: Tensor, viewpoint: Tensor | None = None) -> Tensor:
+    """(3,) unit u: the horizontal (⊥ the plane's normal) direction from ``viewpoint`` (default
+    the camera-frame origin) to the point ``at`` (3,). Raises when the camera looks straight
+    down on ``at`` (no horizontal direction)."""
+    return _horizontal(at, _check(at.reshape(1, 3), plane), viewpoint)
+
+
 def view_centre(points: Tensor, plane: Tensor, viewpoint: Tensor | None = None) -> Tensor:
     """(3,) the object's centre from its observed points (N, 3) alone (module docstring): their
     mean moved back along :func:`mirror_direction` by π/4 of half their lateral extent."""
-    n = _check(points, plane)
-    mean = points.mean(0)
-    u = mirror_direction(mean, plane, viewpoint)
-    across = torch.linalg.cross(n, u)
-    lateral = points @ across
-    half = 0.5 * (lateral.max() - lateral.min())
-    return mean + CYLINDER_DEPTH * half * u
+    return _view_centre(points, _check(points, plane), viewpoint)
 
 
 def mirror_points(
@@ -94,11 +101,11 @@ def mirror_points(
     docstring: (N, 3), same dtype. plane: (4,) table plane [n, d] (n need not be unit);
     centre: (3,) a point of the mirror plane (default :func:`view_centre`); viewpoint: (3,)
     camera position (default the origin, the camera frame's)."""
-    _check(points, plane)
+    n = _check(points, plane)
     if centre is None:
-        centre = view_centre(points, plane, viewpoint)
+        centre = _view_centre(points, n, viewpoint)
     centre = centre.to(points)
     if centre.shape != (3,) or not bool(torch.isfinite(centre).all()):
         raise ValueError(f"centre must be a finite (3,), got {tuple(centre.shape)}")
-    u = mirror_direction(centre, plane, viewpoint)
+    u = _horizontal(centre, n, viewpoint)
     return points - 2.0 * ((points - centre) @ u)[:, None] * u
