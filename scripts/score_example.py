@@ -261,7 +261,7 @@ def main(argv: list[str] | None = None) -> int:
                 plane=plane,
                 vertex_finger=tips,
                 object_poses=np.stack([extrinsic] * len(g.hand)),
-                gravity=-np.asarray(plane[:3], dtype=np.float64),
+                gravity=None,  # the protocol's 9.8 m/s² against the table normal
                 metrics=metric_names,
                 workers=0,
                 progress=False,

@@ -105,8 +105,23 @@ def from_dict(cls: type[T], data: dict[str, Any], prefix: str = "") -> T:
             f"unknown config key {prefix}{unknown[0]} (valid keys of {cls.__name__}: "
             f"{', '.join(sorted(names))})"
         )
-    kwargs = {k: _coerce(v, hints[k], prefix + k) for k, v in data.items()}
+    defaults = {f.name: f for f in dataclasses.fields(cls) if f.init}
+    kwargs = {}
+    for k, v in data.items():
+        if isinstance(v, dict):
+            # A partial section fills in from the field's own default (its default_factory
+            # may differ from the nested class's defaults), not from the nested class alone.
+            base = _default_value(defaults[k])
+            if dataclasses.is_dataclass(base) and not isinstance(base, type):
+                v = _merge(config_to_dict(base), v)
+        kwargs[k] = _coerce(v, hints[k], prefix + k)
     return cls(**kwargs)
+
+
+def _default_value(field: dataclasses.Field) -> Any:
+    if field.default_factory is not dataclasses.MISSING:
+        return field.default_factory()
+    return None if field.default is dataclasses.MISSING else field.default
 
 
 def config_to_dict(cfg: Any) -> dict[str, Any]:

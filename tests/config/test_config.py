@@ -22,6 +22,37 @@ class Outer:
     inner: Inner = dataclasses.field(default_factory=Inner)
 
 
+def _tuned_inner() -> Inner:
+    return Inner(depth=9, rate=0.5)
+
+
+@dataclasses.dataclass
+class Tuned:
+    """A section whose default is not its class's defaults (a default_factory function)."""
+
+    inner: Inner = dataclasses.field(default_factory=_tuned_inner)
+
+
+def test_partial_section_keeps_the_fields_own_default(tmp_path):
+    """Setting one key of a section keeps the section's other defaults: those of the field's
+    default_factory (depth 9), not of the nested class (depth 2)."""
+    cfg = load_config(Tuned, None, ["inner.rate=0.7"])
+    assert cfg.inner == Inner(depth=9, rate=0.7)
+    path = tmp_path / "t.yaml"
+    path.write_text("inner:\n  names: [z]\n")
+    assert load_config(Tuned, path).inner == Inner(depth=9, rate=0.5, names=("z",))
+    assert load_config(Tuned).inner == _tuned_inner()
+
+
+def test_a_partial_guidance_weights_override_keeps_the_tuned_weights():
+    from s2hgrasp.guidance.config import default_energy_weights
+    from s2hgrasp.sampling import SamplingConfig
+
+    cfg = load_config(SamplingConfig, None, ["guidance.weights.repulsion=1.0"])
+    want = dataclasses.replace(default_energy_weights(), repulsion=1.0)
+    assert cfg.guidance.weights == want
+
+
 def test_defaults_yaml_and_overrides(tmp_path):
     base = tmp_path / "base.yaml"
     base.write_text("name: base\ninner:\n  depth: 5\n")
