@@ -151,6 +151,11 @@ class GuidanceConfig:
                 "guidance weights.fingertips must be >= 0 and fingertip_count in 1..5, got "
                 f"{w.fingertips}, {w.fingertip_count}"
             )
+        if not 0 <= w.squeeze < w.pull_radius:
+            raise ValueError(
+                f"guidance weights.squeeze must be in [0, pull_radius = {w.pull_radius}) m, got "
+                f"{w.squeeze}"
+            )
         if self.inside not in ("winding", "both", "nearest"):
             raise ValueError(
                 f"guidance inside must be winding, both or nearest, got {self.inside!r}"

@@ -26,6 +26,12 @@ Terms (each (B, K): B scenes, K hands per scene; camera-frame metres):
   pull). ``surface_pull`` averages over every palm and fingertip vertex, so a palm resting on
   the object satisfies it with the fingers in the air; this term asks for the three-fingertip
   contact a stable grasp needs (the evaluation's "≥ 3 fingertips within 5 mm").
+- ``squeeze`` (metres, 0, off, by default; a setting of ``penetration`` and ``surface_pull``,
+  not a term of its own): palm and fingertip-zone vertices may be up to this deep inside the
+  object before they count as penetrating, and the pull draws them to that depth (the target
+  of a contact vertex at signed distance s is |s + squeeze|) rather than onto the surface: a
+  soft finger pad pressing in. The protocol's simulation holds an object only where the hand
+  presses into it, so this trades depth for holding (measured in the README).
 - ``table``: Σ over vertices of their depth below the table plane raised by ``table_margin``.
 - ``joint_limits``: the hand's anatomical box limits, Σ squared violation (rad²).
 - ``self_penetration``: finger–finger collisions on the skeleton: points along the bones of
@@ -172,6 +178,8 @@ class EnergyWeights:
 
     pull_radius: metres; contact vertices within it of the object are pulled onto it.
     table_margin: metres; vertices closer than this to the table (or below it) are penalised.
+    squeeze: metres; palm and fingertip vertices are pulled to this depth inside the object and
+    penetrate only beyond it (0: onto the surface, no allowance; module docstring).
     self_distance: metres; skeleton points of different fingers closer than this collide.
     max_depth: metres; vertices farther than this from every object point are never inside.
     repulsion: weight of the repulsion between the K hands of a scene (0: off, the default;
@@ -194,6 +202,7 @@ class EnergyWeights:
     repulsion_angle: float = 0.5235987755982988  # 30°
     fingertips: float = 0.0
     fingertip_count: int = 3
+    squeeze: float = 0.0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -909,8 +918,17 @@ def grasp_energy(
     # One nearest-point search serves penetration and pull.
     near = _nearest(verts.reshape(B, K * V, 3), surface)
     dist = near.distance
-    penetration = _penetration(near, weights.max_depth, dist).view(B, K, V).sum(-1)
-    surface_pull = _pull(dist.view(B, K, V).index_select(2, contact_pos), weights.pull_radius)
+    depth = _penetration(near, weights.max_depth, dist).view(B, K, V)
+    pull_dist = dist.view(B, K, V).index_select(2, contact_pos)
+    if weights.squeeze > 0:  # contact vertices press this far in (soft finger pads)
+        tolerance = torch.zeros(V, dtype=depth.dtype, device=depth.device)
+        tolerance[contact_pos] = weights.squeeze
+        inside = depth.index_select(2, contact_pos).detach() > 0
+        signed = torch.where(inside, -pull_dist, pull_dist)
+        pull_dist = (signed + weights.squeeze).abs()
+        depth = torch.relu(depth - tolerance)
+    penetration = depth.sum(-1)
+    surface_pull = _pull(pull_dist, weights.pull_radius)
     table = table_energy(verts, plane, margin=weights.table_margin)
     joint_limits = joint_limit_energy(H[..., HAND_POSE], hand.joint_limits)
     self_pen = self_penetration_energy(joints, verts, hand, distance=weights.self_distance)
