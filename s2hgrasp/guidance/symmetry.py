@@ -22,9 +22,11 @@ the side, points spread evenly across the image width span 2R laterally and thei
 Measured with the shipped model on 17 scenes outside every benchmark split (``scripts/
 score_example.py``'s duck, seven procedural objects of seeds 90001+ and nine pybullet meshes;
 8 refined grasps each, learning rate 0.015, against the true meshes): observed points ∪ the
-completion give depth 0.53 cm, volume 2.62 cm³, ≥ 3 fingertips 42%, displacement 1.35 cm;
-observed ∪ mirrored (completion centroid as centre) 0.35 cm, 2.87 cm³, 74%, 1.35 cm; observed ∪
-mirrored about :func:`view_centre` 0.36 cm, 3.11 cm³, 57%, 1.25 cm.
+completion give depth 0.54 cm, volume 2.62 cm³, ≥ 3 fingertips 41%, displacement 4.94 cm;
+observed ∪ mirrored (completion centroid as centre) 0.35 cm, 2.86 cm³, 74%, 5.55 cm; observed ∪
+mirrored about :func:`view_centre` 0.36 cm, 3.14 cm³, 57%, 4.85 cm (unguided: 1.58 cm,
+10.08 cm³, 55%, 0.99 cm: deep hands wedge the object, and refined ones that only touch it do
+not hold it in the simulation).
 """
 
 from __future__ import annotations
