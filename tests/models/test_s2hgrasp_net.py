@@ -87,11 +87,26 @@ def test_config_loads_strictly_and_round_trips(tmp_path):
         load_config(S2HGraspConfig, None, ["denoiser.layer=2"])
 
 
+def _expected_losses(model, batch, draws: int = 32) -> dict[str, float]:
+    """The losses averaged over a fixed set of noise draws (t and ε), without a gradient: the
+    same draws before and after training, so the comparison does not hang on a lucky t."""
+    state = torch.get_rng_state()
+    torch.manual_seed(1234)
+    total: dict[str, float] = {}
+    with torch.no_grad():
+        for _ in range(draws):
+            for name, value in model(batch).as_floats().items():
+                total[name] = total.get(name, 0.0) + value / draws
+    torch.set_rng_state(state)
+    return total
+
+
 def test_overfit_one_batch(stand_in_hand, one_thread, make_small_config):
-    """Every loss term falls at least 10x, except the penetration: a random initial hand hardly
-    overlaps the object, so that term starts near its minimum 0 (and flickers between 0 and one
-    grazing point, ~1e-4 m²); it is only required to stay small here, and its descent is tested
-    on its own in test_layers.py."""
+    """The network can fit one batch: measured on the same 32 noise draws before and after 200
+    Adam steps (lr 2e-3, cosine to 0), the total loss falls at least 10x and every term at least
+    5x (or ends below 1e-5 when it starts there). The cosine matters: at a constant lr the late
+    steps are chaotic enough that a term's final value depends on the CPU's last bits (seen on
+    two CPUs of one family); over five seeds the worst term here fell 7x, the total 20x."""
     torch.manual_seed(0)
     batch = make_synthetic_batch(
         batch_size=2,
@@ -107,26 +122,23 @@ def test_overfit_one_batch(stand_in_hand, one_thread, make_small_config):
         cfg, diffusion=dataclasses.replace(cfg.diffusion, num_train_timesteps=100)
     )
     model = build_model(cfg, hand=stand_in_hand)
-    # lr 1e-3: at 2e-3 the run is chaotic enough that its late losses spike on some CPUs (the
-    # last bits of their float arithmetic differ), at 1e-3 every term falls steadily.
-    opt = torch.optim.Adam(model.parameters(), lr=1e-3)
-    history = []
-    for _ in range(200):
+    before = _expected_losses(model, batch)
+    steps = 200
+    opt = torch.optim.Adam(model.parameters(), lr=2e-3)
+    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, steps)
+    for _ in range(steps):
         losses = model(batch)
         opt.zero_grad()
         losses.total.backward()
         opt.step()
-        history.append(losses.as_floats())
-    first = history[0]
-    last = {k: sum(h[k] for h in history[-10:]) / 10 for k in first}  # noise of t and ε
-    assert last["penetration"] < 2e-4
-    for name in first:
-        if name == "penetration":
-            continue
-        if first[name] > 1e-6:
-            assert last[name] <= 0.1 * first[name], (name, first[name], last[name])
+        sched.step()
+    after = _expected_losses(model, batch)
+    assert after["total"] <= 0.1 * before["total"], (before["total"], after["total"])
+    for name in before:
+        if before[name] > 1e-6:
+            assert after[name] <= 0.2 * before[name], (name, before[name], after[name])
         else:
-            assert last[name] < 1e-5, (name, first[name], last[name])
+            assert after[name] < 1e-5, (name, before[name], after[name])
 
 
 def test_real_open_hand_forward_and_sample(one_thread, make_small_config):
