@@ -1,0 +1,48 @@
+hand: open
+device: auto
+seed: 0
+batch_size: 64
+rounds: 2
+iterations: 80
+anneal_fraction: 0.5
+lr_pose: 0.02
+lr_rotation: 0.02
+lr_transl: 0.002
+lr_betas: 0.01
+precision_fraction: 0.8
+gap_min: 0.005
+gap_max: 0.02
+beta_range: 1.0
+pose_noise: 0.3
+table: none
+table_min_up: 0.4
+sdf_resolution: 64
+sdf_padding: 0.03
+surface_samples: 2048
+object_points: 1024
+capsule_shrink: 0.9
+score_top: 48
+sim_chunk: 8
+metric_workers: 0
+torch_threads: 1
+weights:
+  contact: 1.0
+  force_closure: 0.02
+  hand_penetration: 3.0
+  object_in_hand: 3.0
+  self_penetration: 300.0
+  joint_limits: 1.0
+  pose_prior: 0.01
+  table: 3.0
+  betas: 0.001
+filter:
+  require_contact: true
+  max_displacement_cm: 3.0
+  max_penetration_volume_cm3: 4.0
+  max_penetration_depth_cm: null
+  min_fingers_in_contact: 0
+  max_table_penetration_cm: 0.0
+  gravity:
+  - 0.0
+  - 0.0
+  - -9.8
