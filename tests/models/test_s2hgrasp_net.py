@@ -90,14 +90,12 @@ def test_config_loads_strictly_and_round_trips(tmp_path):
 def _expected_losses(model, batch, draws: int = 32) -> dict[str, float]:
     """The losses averaged over a fixed set of noise draws (t and ε), without a gradient: the
     same draws before and after training, so the comparison does not hang on a lucky t."""
-    state = torch.get_rng_state()
-    torch.manual_seed(1234)
     total: dict[str, float] = {}
-    with torch.no_grad():
+    with torch.random.fork_rng(devices=[]), torch.no_grad():
+        torch.manual_seed(1234)
         for _ in range(draws):
             for name, value in model(batch).as_floats().items():
                 total[name] = total.get(name, 0.0) + value / draws
-    torch.set_rng_state(state)
     return total
 
 
