@@ -19,7 +19,9 @@ The pieces:
   cloud with its PCN and samples its second stage on the completed cloud. Refinement
   (``mode="refined"``) then runs a few Adam steps on the physics energy of the drawn hands,
   and with any guidance the hands are last lifted clear of the table plane
-  (``GuidanceConfig.table_clearance``).
+  (``GuidanceConfig.table_clearance``). With ``guidance.best_of`` = M > 1, M × K candidates
+  per scene go through all of that and the K of least final energy are returned
+  (:func:`keep_least_energy`).
 
 With ``guidance.mode == "none"`` the result is, seed for seed, the plain DDIM sampler's
 (a test keeps the earlier loop as its reference).
@@ -31,6 +33,7 @@ What the energy sees is what the network sees, never the true mesh or the annota
 from __future__ import annotations
 
 import dataclasses
+import math
 from typing import Any, Literal, Protocol, runtime_checkable
 
 import torch
@@ -51,6 +54,7 @@ __all__ = [
     "SamplingConfig",
     "generator_refusal",
     "is_grasp_generator",
+    "keep_least_energy",
     "make_step_sampler",
     "sample_grasps",
 ]
@@ -92,7 +96,9 @@ class GuidanceReport:
     points, sampled without guidance); refine_steps: Adam steps run (0 without refinement);
     nonfinite: (B, K) bool, grasps whose energy or gradient became non-finite during refinement
     (the last finite sample was kept); energy_before / energy_after: (B, K) total energy of the
-    drawn grasp before refinement and of the returned one (equal without refinement).
+    drawn grasp before refinement and of the returned one (equal without refinement);
+    distance: (B, K) least distance (m) of the returned hand's scored vertices to the energy's
+    object points (0 for a scene guidance did not see), or None.
     """
 
     mode: str
@@ -101,6 +107,7 @@ class GuidanceReport:
     nonfinite: torch.Tensor
     energy_before: torch.Tensor
     energy_after: torch.Tensor
+    distance: torch.Tensor | None = None
 
 
 @dataclasses.dataclass
@@ -310,6 +317,56 @@ def sample_grasps(
 
 
 def _sample(
+    model: nn.Module, *, num_grasps: int, config: SamplingConfig, **inputs: Any
+) -> GraspSamples:
+    """One network's sampling (:func:`_draw`), then, with ``guidance.best_of`` > 1, the
+    ``num_grasps`` of least final energy among ``best_of`` × ``num_grasps`` candidates."""
+    g = config.guidance
+    if g.best_of <= 1 or g.mode == "none":
+        return _draw(model, num_grasps=num_grasps, config=config, **inputs)
+    out = _draw(model, num_grasps=num_grasps * g.best_of, config=config, **inputs)
+    return keep_least_energy(out, num_grasps=num_grasps, touch_distance=g.touch_distance)
+
+
+def keep_least_energy(
+    samples: GraspSamples, *, num_grasps: int, touch_distance: float | None = None
+) -> GraspSamples:
+    """The ``num_grasps`` grasps of each scene with the least ``guidance.energy_after``, in
+    their drawn order. With ``touch_distance`` (m) and the report's ``distance``, grasps
+    farther than that from the object rank after all that are not. A non-finite energy ranks
+    last; ties keep the earlier grasp, so a scene guidance could not see (energy 0 or NaN
+    throughout) keeps its first ``num_grasps``. Without a guidance report, the first
+    ``num_grasps``."""
+    report = samples.guidance
+    B, M = samples.hand.shape[:2]
+    if not 1 <= num_grasps <= M:
+        raise ValueError(f"num_grasps must be in 1..{M}, got {num_grasps}")
+    if report is None:
+        keep = torch.arange(num_grasps, device=samples.hand.device).expand(B, num_grasps)
+    else:
+        energy = report.energy_after.detach().to(samples.hand.device)
+        energy = torch.where(torch.isfinite(energy), energy, torch.full_like(energy, math.inf))
+        order = torch.sort(energy, dim=1, stable=True).indices
+        if touch_distance is not None and report.distance is not None:
+            # a stable sort on "away" after the energy sort: touching grasps first, each group
+            # in energy order
+            away = (report.distance.to(energy.device) > touch_distance).to(torch.uint8)
+            order = order.gather(1, torch.sort(away.gather(1, order), dim=1, stable=True).indices)
+        order = order[:, :num_grasps]
+        keep = torch.sort(order, dim=1).values
+    rows = torch.arange(B, device=keep.device)[:, None]
+    if report is not None:
+        report = dataclasses.replace(
+            report,
+            nonfinite=report.nonfinite[rows, keep],
+            energy_before=report.energy_before[rows, keep],
+            energy_after=report.energy_after[rows, keep],
+            distance=None if report.distance is None else report.distance[rows, keep],
+        )
+    return dataclasses.replace(samples, hand=samples.hand[rows, keep], guidance=report)
+
+
+def _draw(
     model: nn.Module,
     *,
     net_points: torch.Tensor,
@@ -321,8 +378,9 @@ def _sample(
     config: SamplingConfig,
     generator: torch.Generator | None,
 ) -> GraspSamples:
-    """One network's sampling. net_points: what the network sees (B, N', 3); scene_points,
-    point_labels, extra_object_points: what the energy's object and table come from."""
+    """One network's K draws per scene, guided and refined as ``config.guidance`` says.
+    net_points: what the network sees (B, N', 3); scene_points, point_labels,
+    extra_object_points: what the energy's object and table come from."""
     g = config.guidance
     B, K = net_points.shape[0], num_grasps
     diffusion = isinstance(model, DiffusionGraspModel)
@@ -423,6 +481,9 @@ def _sample(
             H = lifted
             with torch.no_grad():
                 after = problem_energy(H, problem=problem)
+    from s2hgrasp.guidance.guided import problem_distance
+
+    distance = problem_distance(H.detach(), problem=problem)
     report = GuidanceReport(
         mode=mode,
         guided=problem.active.clone(),
@@ -430,6 +491,7 @@ def _sample(
         nonfinite=nonfinite,
         energy_before=before.detach(),
         energy_after=after.detach(),
+        distance=distance,
     )
     return dataclasses.replace(out, hand=H.detach(), guidance=report)
 

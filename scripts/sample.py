@@ -3,7 +3,8 @@
     python scripts/sample.py --input FILE [--checkpoint CKPT] [--num K] --out DIR
         [--intrinsics fx,fy,cx,cy | --intrinsics camera.json] [--units mm]
         [--guidance none|guided|refined] [--sampler ddim|dpmsolver++] [--steps S] [--eta E]
-        [--repulsion W] [--seed N] [--config sample.yaml] [--overwrite] [key=value ...]
+        [--repulsion W] [--best-of M] [--seed N] [--config sample.yaml] [--overwrite]
+        [key=value ...]
 
 Every checkpoint that generates grasps works (S2HGrasp, GraspCVAE, PCN + GC, PCN + DG); a PCN
 or a GSP pre-training checkpoint is refused. Guidance (default "refined": energy-guided
@@ -12,6 +13,8 @@ only the capture: its object points and its RANSAC table plane. --eta sets the D
 deterministic steps; larger: more noise injected per step). --repulsion W (default 0, off; with
 guidance guided or refined) adds a repulsive kernel between the K grasps (wrists within a few cm
 and orientations within about 30° push apart), so they spread over different grasps.
+--best-of M (default 1; with guidance guided or refined) draws M × K candidates and keeps the K
+of least physics energy after guidance and refinement, at M times the sampling time.
 
 FILE: a cloud (.ply, .pcd, .xyz, .npy, .npz) in camera-frame metres (OpenCV axes), or a depth
 image (16-bit .png in mm, .npy in m) with --intrinsics. ``key=value`` overrides reach every
@@ -66,6 +69,11 @@ def _parser() -> argparse.ArgumentParser:
         type=float,
         help="weight of the repulsion between the K grasps in guidance (default 0: off)",
     )
+    parser.add_argument(
+        "--best-of",
+        type=int,
+        help="draw this many candidates per grasp, keep the least-energy ones (default 1)",
+    )
     parser.add_argument("--seed", type=int, help="sampling seed (default 0)")
     parser.add_argument("--config", help="YAML file of SampleConfig fields")
     parser.add_argument("--overwrite", action="store_true", help="replace a non-empty --out")
@@ -84,10 +92,10 @@ def _check_args(args: argparse.Namespace) -> None:
         check_input_file(args.intrinsics, what="--intrinsics")
     if args.config is not None:
         check_config_file(args.config)
-    for name in ("num", "steps"):
+    for name in ("num", "steps", "best_of"):
         value = getattr(args, name)
         if value is not None and value < 1:
-            fail(f"--{name} must be at least 1, got {value}")
+            fail(f"--{name.replace('_', '-')} must be at least 1, got {value}")
     for name in ("eta", "repulsion"):
         value = getattr(args, name)
         if value is not None and not value >= 0:
@@ -114,6 +122,8 @@ def main(argv: list[str] | None = None) -> int:
         cfg.sampling.guidance.mode = args.guidance
     if args.repulsion is not None:
         cfg.sampling.guidance.weights.repulsion = args.repulsion
+    if args.best_of is not None:
+        cfg.sampling.guidance.best_of = args.best_of
     done = sample_capture(
         input_path=args.input,
         out_dir=args.out,

@@ -2,7 +2,7 @@
 
     python scripts/score_example.py [--checkpoint CKPT] [--num 16] [--modes none,guided,refined]
         [--procedural 0] [--real 0] [--sim] [--true-surface] [--seed 0] [--threads 2]
-        [key=value ...]
+        [--config sample.yaml] [key=value ...]
 
 The example capture (``data/examples/duck_on_table.ply``) is pybullet's duck ray-cast by
 ``s2hgrasp.capture.example``; its mesh and camera are rebuilt here from the same code and
@@ -20,10 +20,12 @@ phalanx zones) and, with ``--sim``, the simulation displacement (cm; gravity alo
 normal, as ``scripts/eval.py``), and the spread of each scene's grasps
 (``s2hgrasp.metrics.cloud_diversity``: wrist spread in cm, mean pairwise rotation in degrees,
 distinct grasps among the ``--num``). ``key=value`` overrides reach ``SamplingConfig``
-(``guidance.scale=0.03``); use them to tune guidance on these scenes, never on a benchmark
-test split. ``--true-surface`` is a diagnostic: guidance's completion is replaced by 1024 points
-on the true mesh, so the rows say how far a perfect completion would take guidance (an upper
-bound no user has; with ``guidance.object_estimate=completion`` it is what guidance sees).
+(``guidance.scale=0.03``), on top of the ``sampling`` section of a ``scripts/sample.py``
+settings file given by ``--config`` (e.g. ``configs/sample/edm_head.yaml``); use them to tune
+guidance on these scenes, never on a benchmark test split. ``--true-surface`` is a diagnostic:
+guidance's completion is replaced by 1024 points on the true mesh, so the rows say how far a
+perfect completion would take guidance (an upper bound no user has; with
+``guidance.object_estimate=completion`` it is what guidance sees).
 """
 
 from __future__ import annotations
@@ -38,7 +40,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from s2hgrasp.cli import check_input_file, main_wrapper
+from s2hgrasp.cli import check_config_file, check_input_file, main_wrapper
 
 PROCEDURAL = ("box", "can", "mug", "bottle", "apple", "cup", "mouse", "banana")
 PROCEDURAL_SEED = 90_001  # far from the dataset builder's object seeds
@@ -196,12 +198,15 @@ def main(argv: list[str] | None = None) -> int:
     )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--threads", type=int, default=2, help="torch threads (timing)")
+    p.add_argument("--config", help="scripts/sample.py settings (YAML); its sampling section")
     p.add_argument("overrides", nargs="*", help="key=value overrides of SamplingConfig")
     args = p.parse_args(argv)
     if not 0 <= args.real <= len(REAL_MESHES):
         p.error(f"--real must be between 0 and {len(REAL_MESHES)}")
     if args.checkpoint:
         check_input_file(args.checkpoint, what="checkpoint")
+    if args.config:
+        check_config_file(args.config)
     import dataclasses
 
     import torch
@@ -217,7 +222,13 @@ def main(argv: list[str] | None = None) -> int:
     from s2hgrasp.sampling import SamplingConfig
 
     torch.set_num_threads(args.threads)
-    base = load_config(SamplingConfig, None, tuple(args.overrides))
+    if args.config:
+        from s2hgrasp.capture.pipeline import SampleConfig
+
+        overrides = tuple(f"sampling.{o}" for o in args.overrides)
+        base = load_config(SampleConfig, args.config, overrides).sampling
+    else:
+        base = load_config(SamplingConfig, None, tuple(args.overrides))
     model = load_sampling_model(args.checkpoint or SHIPPED_CHECKPOINT, device="cpu")
     tips = _tip_labels(model.hand)
     faces = model.hand.faces.cpu().numpy()

@@ -23,7 +23,7 @@ from s2hgrasp.engine.checkpoint import TrainState, save_checkpoint
 from s2hgrasp.engine.config import TrainConfig
 from s2hgrasp.models.s2hgrasp_net import S2HGraspConfig, build_model
 from s2hgrasp.models.synthetic import tiny_model_config
-from s2hgrasp.pretrained import SHIPPED_CHECKPOINT
+from s2hgrasp.pretrained import EDM_CHECKPOINT, SHIPPED_CHECKPOINT
 from s2hgrasp.sampling import SamplingConfig
 
 REPO = Path(__file__).parents[1]
@@ -328,3 +328,31 @@ def test_trained_model_puts_hands_on_the_object_and_above_the_table(tmp_path):
     above = [g["min_height_above_table"] > -0.005 for g in record["grasps"]]
     assert sum(near) >= 6, near  # most hands touch (within 1 cm of) the object
     assert all(above), above  # no hand sinks into the table
+
+
+@pytest.mark.skipif(
+    not EDM_CHECKPOINT.is_file(),
+    reason="grasp quality needs the trained second checkpoint",
+)
+def test_second_model_with_its_settings_gives_different_grasps_on_the_object(tmp_path):
+    from s2hgrasp.capture.pipeline import load_sampling_model
+    from s2hgrasp.config import load_config
+
+    model = load_sampling_model(EDM_CHECKPOINT)
+    assert model.cfg.denoiser.output == "edm"
+    settings = Path(__file__).resolve().parents[1] / "configs" / "sample" / "edm_head.yaml"
+    # the shipped settings, with fewer solver and refinement steps and candidates (test time)
+    overrides = (
+        "sampling.steps=10",
+        "sampling.guidance.refine_steps=30",
+        "sampling.guidance.best_of=2",
+    )
+    config = load_config(SampleConfig, settings, overrides)
+    done = sample_capture(input_path=EXAMPLE, out_dir=tmp_path / "run", model=model, config=config)
+    record = json.loads(done.grasps_json.read_text())
+    near = [g["min_distance_to_object"] < 0.01 for g in record["grasps"]]
+    above = [g["min_height_above_table"] > -0.005 for g in record["grasps"]]
+    assert sum(near) >= 6, near
+    assert all(above), above
+    spread = record["per_cloud_diversity"]
+    assert spread["distinct"] >= 4 and spread["mean_pairwise_rotation"] > 0.35, spread  # > 20°

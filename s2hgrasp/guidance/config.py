@@ -103,6 +103,14 @@ class GuidanceConfig:
     one), "completion" (the model's completion points), or "both". mirror_centre: where the
     mirror plane passes: "completion" (the completion's centroid, else "view") or "view"
     (:func:`s2hgrasp.guidance.symmetry.view_centre`, from the observed points alone).
+    best_of: candidates per returned grasp. For K grasps of a scene, ``best_of`` × K are drawn,
+    guided and refined together, and the K of least final energy are returned, in the order
+    they were drawn (an energy that went non-finite ranks last; a scene guidance could not see
+    keeps its first K). A candidate none of whose scored vertices is within ``touch_distance``
+    metres of the object points ranks after every one that touches, whatever its energy (a hand
+    away from the object has almost no energy, and is no grasp). 1: no selection. Sampling
+    costs ``best_of`` times as much. With mode "none" there is no energy to rank by and nothing
+    is selected.
     """
 
     mode: GuidanceMode = "refined"
@@ -125,6 +133,8 @@ class GuidanceConfig:
     table_clearance: float | None = 0.001
     object_estimate: str = "mirror"
     mirror_centre: str = "completion"
+    best_of: int = 1
+    touch_distance: float = 0.005
 
     def validate(self) -> None:
         if self.mode not in GUIDANCE_MODES:
@@ -133,9 +143,18 @@ class GuidanceConfig:
             )
         if self.last_steps is not None and self.last_steps < 0:
             raise ValueError(f"guidance last_steps must be >= 0, got {self.last_steps}")
-        for name in ("scale", "clip", "refine_lr", "prior_weight", "object_height"):
+        for name in (
+            "scale",
+            "clip",
+            "refine_lr",
+            "prior_weight",
+            "object_height",
+            "touch_distance",
+        ):
             if getattr(self, name) < 0:
                 raise ValueError(f"guidance {name} must be >= 0, got {getattr(self, name)}")
+        if isinstance(self.best_of, bool) or not isinstance(self.best_of, int) or self.best_of < 1:
+            raise ValueError(f"guidance best_of must be an integer >= 1, got {self.best_of!r}")
         for name in ("refine_steps", "vertex_samples"):
             if getattr(self, name) < 0:
                 raise ValueError(f"guidance {name} must be >= 0, got {getattr(self, name)}")

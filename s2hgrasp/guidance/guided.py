@@ -42,7 +42,7 @@ from typing import Any
 import torch
 from torch import Tensor
 
-from s2hgrasp.geometry.knn import farthest_point_sample
+from s2hgrasp.geometry.knn import farthest_point_sample, knn_points
 from s2hgrasp.guidance.config import GuidanceConfig
 from s2hgrasp.guidance.energy import (
     EnergyWeights,
@@ -62,6 +62,7 @@ __all__ = [
     "guidance_problem",
     "guided_x0",
     "energy_vertex_ids",
+    "problem_distance",
     "problem_energy",
     "refine",
 ]
@@ -252,6 +253,25 @@ def problem_energy(H: Tensor, *, problem: GuidanceProblem) -> Tensor:
     )
     total = terms.total.to(H.dtype)
     return torch.where(problem.active[:, None], total, torch.zeros_like(total))
+
+
+def problem_distance(H: Tensor, *, problem: GuidanceProblem) -> Tensor:
+    """H: (B, K, 61) camera-frame hands -> (B, K) least distance (m) of the scored vertices to
+    the energy's object points (0 for inactive scenes)."""
+    hand = problem.hand
+    dtype = getattr(hand, "dtype", H.dtype)
+    B, K, _ = H.shape
+    with torch.no_grad():
+        flat = H.reshape(B * K, HAND_DIM).to(dtype)
+        if problem.vertex_ids is None:
+            verts = hand.forward_vector(flat).vertices
+        else:
+            verts = hand.forward_vector(flat, vertex_ids=problem.vertex_ids.to(H.device)).vertices
+        verts = verts.reshape(B, -1, 3)
+        points = problem.surface.points.to(verts.dtype)
+        d2 = knn_points(verts, points, 1).dists[..., 0]  # squared distances (B, K·V')
+        dist = d2.clamp_min(0).sqrt().view(B, K, -1).amin(-1).to(H.dtype)
+    return torch.where(problem.active[:, None], dist, torch.zeros_like(dist))
 
 
 def guided_x0(

@@ -1,10 +1,17 @@
 """Pretrained checkpoints shipped with the package (model-only, see ``export_checkpoint``).
 
-``s2hgrasp_small_view.pt``: S2HGrasp (DiffuGrasp + Global Perception) trained with
-``configs/small_cpu.yaml`` on the ``small`` procedural dataset (View-S2HGD split) with the open
-hand; the README's model card gives the data, command and metrics.
+``s2hgrasp_small_view.pt`` (the default, :data:`SHIPPED_CHECKPOINT`): S2HGrasp (DiffuGrasp +
+Global Perception) trained with ``configs/small_cpu.yaml`` sizes on the ``small`` procedural
+dataset (View-S2HGD split) with the open hand; one grasp per cloud.
+
+``s2hgrasp_medium_view_edm.pt`` (:data:`EDM_CHECKPOINT`): the same sizes with the edm denoiser
+head (``configs/medium/s2hgrasp_view_edm.yaml``), trained on the ``medium`` dataset; several
+different grasps per cloud. Sample it with ``configs/sample/edm_head.yaml``.
+
+The README's model cards give the data, commands and metrics of both.
 """
 
 from pathlib import Path
 
 SHIPPED_CHECKPOINT = Path(__file__).parent / "s2hgrasp_small_view.pt"
+EDM_CHECKPOINT = Path(__file__).parent / "s2hgrasp_medium_view_edm.pt"

@@ -68,6 +68,7 @@ CASES = [
     ("diagnose_denoiser", ["/nonexistent.pt"], 2, "does not exist"),
     ("diagnose_denoiser", ["{ply}", "--scenes", "0"], 2, "--scenes must be"),
     ("score_example", ["--checkpoint", "/nonexistent.pt"], 2, "does not exist"),
+    ("score_example", ["--config", "/nonexistent.yaml"], 2, "does not exist"),
     (
         "import_grasps",
         ["--annotations", "/nonexistent.json", "--objects", "procedural:box:0", "--out", "x"],

@@ -1,0 +1,17 @@
+# scripts/sample.py settings for a checkpoint with the edm denoiser head
+# (configs/medium/s2hgrasp_view_edm.yaml), tuned on the scenes of scripts/score_example.py
+# (never on a benchmark test split):
+#   python scripts/sample.py --input CLOUD --out DIR --checkpoint EDM_CKPT --config configs/sample/edm_head.yaml
+# Stochastic DDIM (η = 1) puts the edm head's hands on the object where the deterministic
+# sampler leaves them hovering; the refinement pulls three fingertips on harder and runs longer
+# with a weaker prior; best_of 4 keeps the 8 least-energy grasps of 32.
+sampling:
+  eta: 1.0
+  guidance:
+    refine_steps: 100
+    prior_weight: 0.3
+    best_of: 4
+    weights:
+      penetration: 3.0
+      surface_pull: 60.0
+      fingertips: 60.0

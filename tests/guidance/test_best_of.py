@@ -1,0 +1,164 @@
+"""Selection among candidates (``GuidanceConfig.best_of``, ``s2hgrasp.sampling.keep_least_energy``):
+the returned grasps are the least-energy ones of the very draws a larger request returns."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import pytest
+import torch
+
+from s2hgrasp.guidance.config import GuidanceConfig
+from s2hgrasp.hand import load_hand
+from s2hgrasp.models.s2hgrasp_net import S2HGraspNet
+from s2hgrasp.models.synthetic import make_synthetic_batch, tiny_model_config
+from s2hgrasp.sampling import (
+    GraspSamples,
+    GuidanceReport,
+    SamplingConfig,
+    keep_least_energy,
+    sample_grasps,
+)
+
+K = 4
+
+
+@pytest.fixture(scope="module")
+def hand():
+    return load_hand("open")
+
+
+@pytest.fixture(scope="module")
+def net(hand):
+    torch.manual_seed(0)
+    return S2HGraspNet(tiny_model_config(denoiser_layers=1), hand).eval()
+
+
+@pytest.fixture(scope="module")
+def batch(hand):
+    return make_synthetic_batch(
+        batch_size=2, num_points=400, hand=hand, generator=torch.Generator().manual_seed(4)
+    )
+
+
+def _draw(net, batch, *, num, mode="refined", seed=0, **changes):
+    g = dataclasses.replace(GuidanceConfig(mode=mode, refine_steps=4), **changes)
+    return sample_grasps(
+        net,
+        batch["points"],
+        num_grasps=num,
+        config=SamplingConfig(steps=5, guidance=g),
+        generator=torch.Generator().manual_seed(seed),
+        point_labels=batch["point_labels"],
+        table_plane=batch["table_plane"],
+    )
+
+
+@pytest.mark.parametrize("mode", ["guided", "refined"])
+def test_best_of_returns_the_least_energy_grasps_of_the_same_candidates(net, batch, mode):
+    every = _draw(net, batch, num=3 * K, mode=mode)
+    best = _draw(net, batch, num=K, mode=mode, best_of=3)
+    assert best.hand.shape == (2, K, 61)
+    e, dist = every.guidance.energy_after, every.guidance.distance
+    touch = GuidanceConfig().touch_distance
+    for b in range(2):
+        # The reference: rank the 3K by hand (a Python sort: touching first, then energy),
+        # keep K, drawn order.
+        ranked = sorted(range(3 * K), key=lambda i: (float(dist[b, i]) > touch, float(e[b, i]), i))
+        keep = sorted(ranked[:K])
+        assert torch.equal(best.hand[b], every.hand[b, keep])
+        assert torch.equal(best.guidance.energy_after[b], e[b, keep])
+        assert torch.equal(best.guidance.energy_before[b], every.guidance.energy_before[b, keep])
+        assert torch.equal(best.guidance.distance[b], dist[b, keep])
+    # the selection is not the first K: the test would pass for a no-op otherwise
+    assert not torch.equal(best.hand, every.hand[:, :K])
+
+
+def test_problem_distance_matches_a_brute_force_reference(net, batch):
+    from s2hgrasp.guidance import guided
+
+    out = _draw(net, batch, num=K)
+    problem = guided.guidance_problem(
+        points=batch["points"],
+        point_labels=batch["point_labels"],
+        completion=None,
+        table_plane=batch["table_plane"],
+        model_plane=None,
+        hand=net.hand,
+        config=GuidanceConfig(vertex_samples=0),
+        generator=torch.Generator().manual_seed(0),
+    )
+    got = guided.problem_distance(out.hand, problem=problem)
+    verts = net.hand.forward_vector(out.hand.reshape(-1, 61)).vertices.view(2, K, -1, 3)
+    for b in range(2):
+        pts = problem.surface.points[b]
+        ref = torch.cdist(verts[b].reshape(-1, 3).double(), pts.double()).view(K, -1, len(pts))
+        torch.testing.assert_close(got[b].double(), ref.amin(-1).amin(-1), atol=1e-6, rtol=0)
+
+
+def test_a_grasp_away_from_the_object_ranks_after_every_touching_one():
+    hand = torch.arange(4, dtype=torch.float32)[None, :, None].expand(1, 4, 61).clone()
+    report = dataclasses.replace(
+        _report([0.0, 5.0, 1.0, 2.0]), distance=torch.tensor([[0.2, 0.001, 0.0, 0.004]])
+    )
+    out = keep_least_energy(
+        GraspSamples(hand=hand, guidance=report), num_grasps=2, touch_distance=0.005
+    )
+    assert out.hand[0, :, 0].tolist() == [
+        2.0,
+        3.0,
+    ]  # grasp 0 has the least energy but is 20 cm away
+    plain = keep_least_energy(GraspSamples(hand=hand, guidance=report), num_grasps=2)
+    assert plain.hand[0, :, 0].tolist() == [0.0, 2.0]
+
+
+def test_best_of_changes_nothing_without_guidance(net, batch):
+    plain = _draw(net, batch, num=K, mode="none")
+    best = _draw(net, batch, num=K, mode="none", best_of=3)
+    assert torch.equal(plain.hand, best.hand) and best.guidance is None
+
+
+def test_best_of_is_deterministic_for_a_seed(net, batch):
+    a = _draw(net, batch, num=K, best_of=2)
+    b = _draw(net, batch, num=K, best_of=2)
+    c = _draw(net, batch, num=K, best_of=2, seed=1)
+    assert torch.equal(a.hand, b.hand) and not torch.equal(a.hand, c.hand)
+
+
+def _report(energy):
+    e = torch.tensor([energy], dtype=torch.float32)
+    return GuidanceReport(
+        mode="refined",
+        guided=torch.ones(1, dtype=torch.bool),
+        refine_steps=1,
+        nonfinite=~torch.isfinite(e),
+        energy_before=e + 1,
+        energy_after=e,
+    )
+
+
+def test_keep_least_energy_ranks_nonfinite_last_and_keeps_drawn_order():
+    hand = torch.arange(5, dtype=torch.float32)[None, :, None].expand(1, 5, 61).clone()
+    out = keep_least_energy(
+        GraspSamples(hand=hand, guidance=_report([float("nan"), 3.0, 1.0, float("inf"), 2.0])),
+        num_grasps=3,
+    )
+    assert out.hand[0, :, 0].tolist() == [1.0, 2.0, 4.0]  # energies 3, 1, 2, in drawn order
+    assert out.guidance.energy_after[0].tolist() == [3.0, 1.0, 2.0]
+    # ties (a scene guidance did not see: energy 0 throughout) keep the first grasps
+    tied = keep_least_energy(GraspSamples(hand=hand, guidance=_report([0.0] * 5)), num_grasps=2)
+    assert tied.hand[0, :, 0].tolist() == [0.0, 1.0]
+    # the nonfinite flags travel with their grasps
+    worst = keep_least_energy(
+        GraspSamples(hand=hand, guidance=_report([float("nan")] * 5)), num_grasps=2
+    )
+    assert worst.guidance.nonfinite.tolist() == [[True, True]]
+    with pytest.raises(ValueError, match="num_grasps"):
+        keep_least_energy(GraspSamples(hand=hand), num_grasps=6)
+    assert torch.equal(keep_least_energy(GraspSamples(hand=hand), num_grasps=2).hand, hand[:, :2])
+
+
+@pytest.mark.parametrize("bad", [0, -1, 1.5, True])
+def test_best_of_must_be_a_positive_integer(bad):
+    with pytest.raises(ValueError, match="best_of"):
+        GuidanceConfig(best_of=bad).validate()
