@@ -9,9 +9,6 @@ import pytest
 import torch
 
 from s2hgrasp.guidance.config import GuidanceConfig
-from s2hgrasp.hand import load_hand
-from s2hgrasp.models.s2hgrasp_net import S2HGraspNet
-from s2hgrasp.models.synthetic import make_synthetic_batch, tiny_model_config
 from s2hgrasp.sampling import (
     GraspSamples,
     GuidanceReport,
@@ -21,24 +18,6 @@ from s2hgrasp.sampling import (
 )
 
 K = 4
-
-
-@pytest.fixture(scope="module")
-def hand():
-    return load_hand("open")
-
-
-@pytest.fixture(scope="module")
-def net(hand):
-    torch.manual_seed(0)
-    return S2HGraspNet(tiny_model_config(denoiser_layers=1), hand).eval()
-
-
-@pytest.fixture(scope="module")
-def batch(hand):
-    return make_synthetic_batch(
-        batch_size=2, num_points=400, hand=hand, generator=torch.Generator().manual_seed(4)
-    )
 
 
 def _draw(net, batch, *, num, mode="refined", seed=0, **changes):
