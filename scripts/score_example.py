@@ -1,8 +1,8 @@
 """Score sampled grasps on the example capture against its true mesh, per guidance mode.
 
     python scripts/score_example.py [--checkpoint CKPT] [--num 16] [--modes none,guided,refined]
-        [--procedural 0] [--real 0] [--sim] [--true-surface] [--seed 0] [--threads 2]
-        [--config sample.yaml] [key=value ...]
+        [--procedural 0] [--real 0] [--cameras example] [--sim] [--true-surface] [--seed 0]
+        [--threads 2] [--config sample.yaml] [key=value ...]
 
 The example capture (``data/examples/duck_on_table.ply``) is pybullet's duck ray-cast by
 ``s2hgrasp.capture.example``; its mesh and camera are rebuilt here from the same code and
@@ -11,7 +11,9 @@ from any dataset's) rendered by the same camera and sensor model, upright on the
 ``--real N`` adds the first N of :data:`REAL_MESHES`: meshes shipped with pybullet (a scan of
 the Stanford bunny, a teddy bear, a football, a cube and CAD objects of pybullet's random set),
 none of which the project trains on, scaled to a hand-held size and put in their most likely
-resting pose on the table (trimesh's stable poses), as a user's objects would stand. Each
+resting pose on the table (trimesh's stable poses), as a user's objects would stand.
+``--cameras example,far,low,high,vga`` renders every scene from each of :data:`CAMERAS` (the
+example's camera and four the datasets never use) and prints a mean per camera and over all. Each
 scene goes through ``scripts/sample.py``'s own path (``prepare_scene``, then
 ``generate_grasps`` with the capture's labels and RANSAC plane) and its grasps are scored with
 ``s2hgrasp.metrics`` against the true mesh: penetration depth (cm), GraspTTA penetration volume
@@ -40,7 +42,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from s2hgrasp.cli import check_config_file, check_input_file, main_wrapper
+from s2hgrasp.cli import check_config_file, check_input_file, fail, main_wrapper
 
 PROCEDURAL = ("box", "can", "mug", "bottle", "apple", "cup", "mouse", "banana")
 PROCEDURAL_SEED = 90_001  # far from the dataset builder's object seeds
@@ -80,22 +82,54 @@ def _real_mesh(name: str, size: float) -> tuple[np.ndarray, np.ndarray]:
     return v, np.asarray(mesh.faces)
 
 
-def _render(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The example capture's camera and sensor on a mesh standing on z = 0: (camera-frame
-    cloud (N, 3), world -> camera extrinsic (4, 4))."""
+# Cameras for --cameras: (horizontal distance from the object, height above the table, metres;
+# image width, height, pixels; horizontal field of view, degrees), all at the example's
+# azimuth, looking at the object's box centre. "example" is the example capture's own camera
+# (the middle ring of the dataset's); the others are cameras the datasets never use: twice
+# as far, low (15° elevation, below the lowest ring's 27°), high (about 70°, above the top
+# ring's 57°), and a VGA sensor at 0.72 m and 34° (the top ring's distance at the lowest
+# ring's elevation).
+CAMERAS: dict[str, tuple[float, float, int, int, float]] = {
+    "example": (0.40, 0.45, 256, 192, 45.0),
+    "far": (0.80, 0.60, 256, 192, 45.0),
+    "low": (0.55, 0.15, 256, 192, 45.0),
+    "high": (0.20, 0.60, 256, 192, 45.0),
+    "vga": (0.60, 0.45, 640, 480, 58.0),
+}
+
+
+def _camera(name: str) -> tuple[float, float, int, int, float]:
+    """The example capture's defaults for "example" (checked against CAMERAS), else CAMERAS."""
+    from s2hgrasp.capture.example import make_example_capture
+
+    p = {k: v.default for k, v in inspect.signature(make_example_capture).parameters.items()}
+    example = (p["distance"], p["camera_height"], p["width"], p["height"], p["hfov_deg"])
+    if CAMERAS["example"] != example:
+        raise RuntimeError(
+            f"CAMERAS['example'] {CAMERAS['example']} is not the example's {example}"
+        )
+    return CAMERAS[name]
+
+
+def _render(
+    vertices: np.ndarray, faces: np.ndarray, camera: str = "example"
+) -> tuple[np.ndarray, np.ndarray]:
+    """A mesh standing on z = 0 seen by one of :data:`CAMERAS` with the example capture's sensor
+    model (depth noise, millimetre quantisation): (camera-frame cloud (N, 3), world -> camera
+    extrinsic (4, 4))."""
     from s2hgrasp.capture.example import make_example_capture
     from s2hgrasp.capture.io import depth_to_points
     from s2hgrasp.scenes.cameras import CameraIntrinsics, look_at
     from s2hgrasp.scenes.raycast import SceneRaycaster
 
     p = {k: v.default for k, v in inspect.signature(make_example_capture).parameters.items()}
+    d, height, width, rows, hfov = _camera(camera)
     caster = SceneRaycaster(object_vertices=vertices, object_faces=faces, nthreads=1)
-    intr = CameraIntrinsics.from_fov(width=p["width"], height=p["height"], hfov_deg=p["hfov_deg"])
+    intr = CameraIntrinsics.from_fov(width=width, height=rows, hfov_deg=hfov)
     phi = math.radians(p["azimuth_deg"])
     target = 0.5 * (vertices.min(axis=0) + vertices.max(axis=0))
-    d = p["distance"]
     eye = np.array([target[0] + d * math.cos(phi), target[1] + d * math.sin(phi), 0.0])
-    eye[2] = p["camera_height"]
+    eye[2] = height
     extrinsic = look_at(eye=eye, target=target)
     render = caster.render(
         intrinsics=intr,
@@ -111,28 +145,30 @@ def _render(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.nda
 
 
 def _scenes(
-    procedural: int, real: int = 0
+    procedural: int, real: int = 0, camera: str = "example"
 ) -> list[tuple[str, np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
-    """(name, cloud, mesh vertices (world), faces, extrinsic) of the duck and the objects."""
+    """(name, cloud, mesh vertices (world), faces, extrinsic) of the duck and the objects, seen
+    by ``camera`` (one of :data:`CAMERAS`)."""
     from s2hgrasp.capture.example import duck_mesh
     from s2hgrasp.capture.io import read_capture
     from s2hgrasp.objects import make_object
 
     v, f = duck_mesh()
-    cloud, extrinsic = _render(v, f)
-    shipped = read_capture("data/examples/duck_on_table.ply").points
-    if shipped.shape != cloud.shape or not np.allclose(shipped, cloud, atol=1e-6):
-        raise RuntimeError("the duck example no longer matches its generator")
+    cloud, extrinsic = _render(v, f, camera)
+    if camera == "example":
+        shipped = read_capture("data/examples/duck_on_table.ply").points
+        if shipped.shape != cloud.shape or not np.allclose(shipped, cloud, atol=1e-6):
+            raise RuntimeError("the duck example no longer matches its generator")
     out = [("duck", cloud, v, f, extrinsic)]
     for i in range(procedural):
         obj = make_object(PROCEDURAL[i % len(PROCEDURAL)], PROCEDURAL_SEED + i)
         v = np.asarray(obj.vertices, dtype=np.float64)
         v = v - np.array([0.0, 0.0, v[:, 2].min()])
-        cloud, extrinsic = _render(v, np.asarray(obj.faces))
+        cloud, extrinsic = _render(v, np.asarray(obj.faces), camera)
         out.append((obj.object_id, cloud, v, np.asarray(obj.faces), extrinsic))
     for name, size in REAL_MESHES[:real]:
         v, f = _real_mesh(name, size)
-        cloud, extrinsic = _render(v, f)
+        cloud, extrinsic = _render(v, f, camera)
         label = name.rsplit("/", 1)[-1].split(".")[0].split("_")[0][:14]
         out.append((label, cloud, v, f, extrinsic))
     return out
@@ -196,13 +232,25 @@ def main(argv: list[str] | None = None) -> int:
         action="store_true",
         help="diagnostic upper bound: guidance's completion is 1024 points of the true mesh",
     )
+    p.add_argument(
+        "--cameras",
+        default="example",
+        help=f"comma-separated cameras to render every scene with ({', '.join(CAMERAS)})",
+    )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--threads", type=int, default=2, help="torch threads (timing)")
     p.add_argument("--config", help="scripts/sample.py settings (YAML); its sampling section")
     p.add_argument("overrides", nargs="*", help="key=value overrides of SamplingConfig")
     args = p.parse_args(argv)
     if not 0 <= args.real <= len(REAL_MESHES):
-        p.error(f"--real must be between 0 and {len(REAL_MESHES)}")
+        fail(f"--real must be between 0 and {len(REAL_MESHES)}")
+    cameras = [c.strip() for c in args.cameras.split(",") if c.strip()]
+    unknown = [c for c in cameras if c not in CAMERAS]
+    if unknown or not cameras:
+        fail(
+            f"--cameras: unknown {', '.join(unknown) or '(none given)'}; "
+            f"pick from {', '.join(CAMERAS)}"
+        )
     if args.checkpoint:
         check_input_file(args.checkpoint, what="checkpoint")
     if args.config:
@@ -233,13 +281,15 @@ def main(argv: list[str] | None = None) -> int:
     tips = _tip_labels(model.hand)
     faces = model.hand.faces.cpu().numpy()
     scenes = []
-    for name, cloud, v, f, extrinsic in _scenes(args.procedural, args.real):
-        scene = prepare_scene(cloud, units="m", config=PreprocessConfig())
-        mesh = SimpleNamespace(vertices=v, faces=f)
-        truth = _true_surface(mesh, extrinsic) if args.true_surface else None
-        scenes.append((name, scene, mesh, extrinsic, table_plane_in_camera(extrinsic), truth))
+    for camera in cameras:
+        for name, cloud, v, f, extrinsic in _scenes(args.procedural, args.real, camera):
+            scene = prepare_scene(cloud, units="m", config=PreprocessConfig())
+            mesh = SimpleNamespace(vertices=v, faces=f)
+            truth = _true_surface(mesh, extrinsic) if args.true_surface else None
+            plane = table_plane_in_camera(extrinsic)
+            scenes.append((camera, name, scene, mesh, extrinsic, plane, truth))
     header = (
-        f"{'mode':8s} {'scene':14s} {'wall s':>7s} {'depth cm':>8s} {'vol cm3':>8s} "
+        f"{'mode':8s} {'camera':8s} {'scene':14s} {'wall s':>7s} {'depth cm':>8s} {'vol cm3':>8s} "
         f"{'table ok%':>9s} {'contact%':>8s} {'3tips%':>7s} {'dist mm':>8s} {'clear mm':>8s}"
         f" {'disp cm':>7s} {'wrist cm':>8s} {'rot deg':>7s} {'distinct':>8s}"
     )
@@ -251,8 +301,8 @@ def main(argv: list[str] | None = None) -> int:
         config = dataclasses.replace(
             base, guidance=dataclasses.replace(base.guidance, mode=mode.strip())
         )
-        rows = []
-        for name, scene, mesh, extrinsic, plane, truth in scenes:
+        rows: dict[str, list[tuple]] = {c: [] for c in cameras}
+        for camera, name, scene, mesh, extrinsic, plane, truth in scenes:
             t0 = time.perf_counter()
             with _completion_replaced(truth):
                 g = generate_grasps(
@@ -297,18 +347,23 @@ def main(argv: list[str] | None = None) -> int:
                 np.rad2deg(div.rotation_spread),
                 div.distinct,
             )
-            rows.append(row)
+            rows[camera].append(row)
             print(
-                f"{mode:8s} {name:14s} {row[0]:7.2f} {row[1]:8.3f} {row[2]:8.3f} {row[3]:9.1f} "
-                f"{row[4]:8.1f} {row[5]:7.1f} {row[6]:8.2f} {row[7]:8.2f} {row[8]:7.2f} "
-                f"{row[9]:8.2f} {row[10]:7.1f} {row[11]:8d}",
+                f"{mode:8s} {camera:8s} {name:14s} {row[0]:7.2f} {row[1]:8.3f} {row[2]:8.3f} "
+                f"{row[3]:9.1f} {row[4]:8.1f} {row[5]:7.1f} {row[6]:8.2f} {row[7]:8.2f} "
+                f"{row[8]:7.2f} {row[9]:8.2f} {row[10]:7.1f} {row[11]:8d}",
                 flush=True,
             )
-        if len(rows) > 1:
-            r = np.mean(rows, axis=0)
+        groups = [(c, rows[c]) for c in cameras]
+        if len(cameras) > 1:
+            groups.append(("all", [r for c in cameras for r in rows[c]]))
+        for camera, group in groups:
+            if len(group) < 2:
+                continue
+            r = np.mean(group, axis=0)
             print(
-                f"{mode:8s} {'mean':14s} {r[0]:7.2f} {r[1]:8.3f} {r[2]:8.3f} {r[3]:9.1f} "
-                f"{r[4]:8.1f} {r[5]:7.1f} {r[6]:8.2f} {r[7]:8.2f} {r[8]:7.2f} "
+                f"{mode:8s} {camera:8s} {'mean':14s} {r[0]:7.2f} {r[1]:8.3f} {r[2]:8.3f} "
+                f"{r[3]:9.1f} {r[4]:8.1f} {r[5]:7.1f} {r[6]:8.2f} {r[7]:8.2f} {r[8]:7.2f} "
                 f"{r[9]:8.2f} {r[10]:7.1f} {r[11]:8.2f}",
                 flush=True,
             )

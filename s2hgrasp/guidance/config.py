@@ -98,11 +98,16 @@ class GuidanceConfig:
     all its vertices are at least this far above the table plane
     (:func:`s2hgrasp.guidance.guided.lift_above_table`); None leaves hands where they are.
     object_estimate: what stands for the unseen back of the object beside the observed points:
-    "mirror" (the observed points reflected through a vertical plane through the centroid of
-    the model's completion, or through :func:`s2hgrasp.guidance.symmetry.view_centre` without
-    one), "completion" (the model's completion points), or "both". mirror_centre: where the
-    mirror plane passes: "completion" (the completion's centroid, else "view") or "view"
-    (:func:`s2hgrasp.guidance.symmetry.view_centre`, from the observed points alone).
+    "mirror" (the observed points reflected through a vertical plane behind them, see
+    ``mirror_centre``), "completion" (the model's completion points), or "both".
+    mirror_centre: where the mirror plane passes: "view" (the default,
+    :func:`s2hgrasp.guidance.symmetry.view_centre`, from the observed points alone) or
+    "completion" (the centroid of the model's completion, else "view"). The completion's
+    centroid is the better centre on views like the training cameras and far the worse on
+    others: on captures from cameras the datasets never use (``scripts/score_example.py
+    --cameras``) it falls well in front of the object, the mirror then lies before the object's
+    own front, and refinement pushes the hands off toward the camera (README, "Captures from
+    other cameras").
     best_of: candidates per returned grasp. For K grasps of a scene, ``best_of`` × K are drawn,
     guided and refined together, and the K of least final energy are returned, in the order
     they were drawn (an energy that went non-finite ranks last; a scene guidance could not see
@@ -132,7 +137,7 @@ class GuidanceConfig:
     completion_offset: float = 0.0
     table_clearance: float | None = 0.001
     object_estimate: str = "mirror"
-    mirror_centre: str = "completion"
+    mirror_centre: str = "view"
     best_of: int = 1
     touch_distance: float = 0.005
 

@@ -13,7 +13,8 @@ Used by :func:`s2hgrasp.sampling.sample_grasps`; the settings are
   The object points are the labelled object points (1 labels), or without labels the points
   more than ``object_height`` above that plane, ∪ an estimate of the unseen back
   (``GuidanceConfig.object_estimate``): those points mirrored through a vertical plane behind
-  them (``s2hgrasp.guidance.symmetry``; the centre is the centroid of the model's completion
+  them (``s2hgrasp.guidance.symmetry``; the plane passes through ``view_centre`` of the observed
+  points, or with ``mirror_centre="completion"`` through the centroid of the model's completion
   points above the plane when there are any), and/or the completion points themselves
   (S2HGrasp's GSP, a two-stage pipeline's PCN). They are subsampled (or repeated) to one
   size per batch, at most ``surface_points``, with a generator seeded from the sampling

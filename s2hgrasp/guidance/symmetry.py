@@ -12,12 +12,13 @@ its normal u is the horizontal part (perpendicular to n) of the ray from the cam
 point p maps to p − 2((p − c)·u) u: its height above the table and its position across the
 view are kept, its depth is reflected about c. Only c's depth along u matters.
 
-The centre is the centroid of a model's completion when there is one (the completion is a rough
-surface, but its centroid is within about 1 cm of the true one on the project's test captures).
-Without one (a one-pass generator, or none predicted), :func:`view_centre` estimates it from the
+By default (``GuidanceConfig.mirror_centre``) :func:`view_centre` estimates the centre from the
 observed points alone under a vertical-cylinder assumption: for a cylinder of radius R seen from
 the side, points spread evenly across the image width span 2R laterally and their mean lies
-πR/4 in front of the axis, so c = mean + (π/4)·(half the lateral extent)·u.
+πR/4 in front of the axis, so c = mean + (π/4)·(half the lateral extent)·u. The alternative is
+the centroid of a model's completion: within about 1 cm of the true centre on views like the
+training cameras, but several centimetres too near the camera on views unlike them, where the
+mirror then lies in front of the object's own front.
 
 Measured with the shipped model on 17 scenes outside every benchmark split (``scripts/
 score_example.py``'s duck, seven procedural objects of seeds 90001+ and nine pybullet meshes;

@@ -163,3 +163,43 @@ def test_guidance_sees_the_mirrored_back():
     assert int(((both - float(centre @ u)).abs() < 0.005).sum()) > 32
     with pytest.raises(ValueError, match="mirror_centre"):
         GuidanceConfig(mirror_centre="mean").validate()
+
+
+def test_by_default_a_completion_in_front_of_the_object_does_not_move_the_mirror():
+    # A completion network far from its training views can put its shape in front of the
+    # object; mirrored about its centroid, the front would land in the space before itself.
+    # The default mirror plane passes through view_centre, so it does not move; asked for
+    # explicitly, the completion's centroid still decides.
+    hand = load_hand("open")
+    batch = make_synthetic_batch(
+        batch_size=1, num_points=400, hand=hand, generator=torch.Generator().manual_seed(4)
+    )
+    seen = batch["points"][0][batch["point_labels"][0] == 1].double()
+    plane = batch["table_plane"][0].double()
+    u = mirror_direction(seen.mean(0), plane)
+    gen = torch.Generator().manual_seed(1)
+    in_front = seen.mean(0) - 0.08 * u
+    completion = in_front + 0.01 * torch.randn(64, 3, generator=gen, dtype=torch.float64)
+    completion = completion.float()[None]
+
+    def back(config: GuidanceConfig, completion) -> torch.Tensor:
+        problem = guided.guidance_problem(
+            points=batch["points"],
+            point_labels=batch["point_labels"],
+            completion=completion,
+            table_plane=batch["table_plane"],
+            model_plane=None,
+            hand=hand,
+            config=config,
+            generator=torch.Generator().manual_seed(0),
+        )
+        return problem.surface.points[0].double() @ u
+
+    assert GuidanceConfig().mirror_centre == "view"
+    default = back(GuidanceConfig(surface_points=2048), completion)
+    without = back(GuidanceConfig(surface_points=2048), None)
+    assert torch.allclose(default, without)
+    want = 2 * float(view_centre(seen, plane) @ u) - float((seen @ u).min())
+    assert float(default.max()) == pytest.approx(want, abs=2e-3)
+    asked = back(GuidanceConfig(surface_points=2048, mirror_centre="completion"), completion)
+    assert float(asked.min()) < float((seen @ u).min()) - 0.05  # in front of the seen front

@@ -69,6 +69,7 @@ CASES = [
     ("diagnose_denoiser", ["{ply}", "--scenes", "0"], 2, "--scenes must be"),
     ("score_example", ["--checkpoint", "/nonexistent.pt"], 2, "does not exist"),
     ("score_example", ["--config", "/nonexistent.yaml"], 2, "does not exist"),
+    ("score_example", ["--cameras", "example,nowhere"], 2, "unknown nowhere"),
     (
         "import_grasps",
         ["--annotations", "/nonexistent.json", "--objects", "procedural:box:0", "--out", "x"],
