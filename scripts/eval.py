@@ -13,6 +13,8 @@ generators as trained); CKPT@MODE sets one method's, so one checkpoint can be sc
 and "Ours + guidance + refinement". --sampler ddim|dpmsolver++ and --steps N choose the
 solver, --eta E the DDIM η, --repulsion W the weight of
 the repulsion between the grasps of one scene in guided / refined sampling (default 0, off).
+--config FILE starts every method from a scripts/sample.py settings file's sampling section
+(e.g. configs/sample/edm_head.yaml: η, refinement, selection); the flags apply on top of it.
 The guidance settings go into summary.json.
 
 Per-cloud diversity: every method draws max(K, D) grasps per scene in one sampling call
@@ -83,7 +85,12 @@ def _parser() -> argparse.ArgumentParser:
         help="physics guidance of every method (default none; a --checkpoint CKPT@MODE "
         "sets one method's)",
     )
-    p.add_argument("--sampler", choices=("ddim", "dpmsolver++"), default="ddim")
+    p.add_argument(
+        "--config",
+        help="a scripts/sample.py settings file (YAML): its sampling section is every method's "
+        "solver and guidance settings, under the flags below",
+    )
+    p.add_argument("--sampler", choices=("ddim", "dpmsolver++"), help="the solver (default: ddim)")
     p.add_argument("--steps", type=int, help="solver steps (default: the model's)")
     p.add_argument("--eta", type=float, help="DDIM eta (default: the model's)")
     p.add_argument(
@@ -174,6 +181,8 @@ def _check_args(args: argparse.Namespace) -> Path:
             fail(f"{flag} {folder} is not a folder")
     if args.data_config is not None:
         check_config_file(args.data_config, what="--data-config")
+    if args.config is not None:
+        check_config_file(args.config, what="--config")
     _roles(args.roles)
     out = Path(args.out) if args.out else _default_out(args)
     check_writable_dir(out)
@@ -213,6 +222,27 @@ def _merge(args: argparse.Namespace) -> int:
     return 0
 
 
+def _sampling_config(args: argparse.Namespace):
+    """Every method's ``SamplingConfig``: the ``sampling`` section of ``--config`` (a
+    ``scripts/sample.py`` settings file) or the defaults, then --sampler / --steps / --eta where
+    given, then --guidance, --guidance-set and --repulsion on its guidance."""
+    import dataclasses
+
+    from s2hgrasp.capture.pipeline import SampleConfig
+    from s2hgrasp.config import load_config
+
+    settings = [f"mode={args.guidance}", *args.guidance_set]
+    if args.repulsion is not None:
+        settings.append(f"weights.repulsion={args.repulsion}")
+    overrides = tuple(f"sampling.guidance.{item}" for item in settings)
+    sampling = load_config(SampleConfig, args.config, overrides).sampling
+    given = {"sampler": args.sampler, "steps": args.steps, "eta": args.eta}
+    sampling = dataclasses.replace(sampling, **{k: v for k, v in given.items() if v is not None})
+    sampling.guidance.validate()
+    sampling.validate()
+    return sampling
+
+
 @main_wrapper("eval.py", extra=(TypeError, RuntimeError))
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
@@ -225,23 +255,10 @@ def main(argv: list[str] | None = None) -> int:
         removed = EVAL_OUTPUTS.clear(out)
         if removed:
             print(f"removed {len(removed)} outputs of a previous evaluation from {out}")
-    from s2hgrasp.config import load_config
     from s2hgrasp.evaluation.run import EvalOptions, run_evaluation_cli
-    from s2hgrasp.guidance.config import GuidanceConfig
-    from s2hgrasp.sampling import SamplingConfig
 
     shard = Shard.parse(args.shard)
-    settings = [f"mode={args.guidance}", *args.guidance_set]
-    if args.repulsion is not None:
-        settings.append(f"weights.repulsion={args.repulsion}")
-    guidance = load_config(GuidanceConfig, None, settings)
-    guidance.validate()
-    sampling = SamplingConfig(
-        sampler=args.sampler,
-        steps=args.steps,
-        eta=args.eta,
-        guidance=guidance,
-    )
+    sampling = _sampling_config(args)
     options = EvalOptions(
         samples=args.samples,
         diversity_samples=args.diversity_samples,

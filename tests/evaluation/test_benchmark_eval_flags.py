@@ -42,3 +42,36 @@ def test_eval_refuses_negative_sampling_knobs_in_one_line(tmp_path):
         )  # fmt: skip
         assert proc.returncode == 2, proc.stderr
         assert proc.stderr.strip().count("\n") == 0 and flag in proc.stderr
+
+
+def test_eval_config_file_is_the_base_and_the_flags_apply_on_top():
+    from s2hgrasp.config import load_config
+    from s2hgrasp.guidance.config import GuidanceConfig
+    from s2hgrasp.sampling import SamplingConfig
+
+    ev = _script("eval")
+    base = ["--checkpoint", "x.pt", "--split", "view"]
+    # Without --config: the defaults, as built independently here.
+    got = ev._sampling_config(
+        ev._parser().parse_args([*base, "--eta", "0.5", "--guidance-set", "weights.fingertips=15"])
+    )
+    guidance = load_config(GuidanceConfig, None, ["mode=none", "weights.fingertips=15"])
+    assert got == SamplingConfig(sampler="ddim", steps=None, eta=0.5, guidance=guidance)
+    # With the edm head's settings file: its values, the other weights the tuned defaults.
+    cfg = str(ROOT / "configs" / "sample" / "edm_head.yaml")
+    got = ev._sampling_config(ev._parser().parse_args([*base, "--config", cfg]))
+    assert got.eta == 1.0 and got.sampler == "ddim"
+    g = got.guidance
+    assert (g.mode, g.refine_steps, g.prior_weight, g.best_of) == ("none", 100, 0.3, 4)
+    assert (g.weights.penetration, g.weights.surface_pull, g.weights.fingertips) == (3, 60, 60)
+    assert g.weights.table == GuidanceConfig().weights.table
+    # Flags on top of the file.
+    argv = [*base, "--config", cfg, "--eta", "0", "--sampler", "dpmsolver++", "--steps", "10",
+            "--guidance", "refined", "--guidance-set", "best_of=2"]  # fmt: skip
+    got = ev._sampling_config(ev._parser().parse_args(argv))
+    assert (got.eta, got.sampler, got.steps) == (0.0, "dpmsolver++", 10)
+    assert (got.guidance.mode, got.guidance.best_of, got.guidance.refine_steps) == (
+        "refined",
+        2,
+        100,
+    )

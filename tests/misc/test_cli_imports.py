@@ -36,6 +36,12 @@ CASES = [
     ("eval", ["--checkpoint", "/nonexistent.pt", "--split", "view"], 2, "does not exist"),
     (
         "eval",
+        ["--checkpoint", "{ply}", "--split", "view", "--config", "/nonexistent.yaml"],
+        2,
+        "does not exist",
+    ),
+    (
+        "eval",
         ["--checkpoint", "{ply}", "--split", "view", "--guidance-set", "object_estimate"],
         2,
         "--guidance-set takes KEY=VALUE",
