@@ -98,7 +98,8 @@ class GuidanceReport:
     (the last finite sample was kept); energy_before / energy_after: (B, K) total energy of the
     drawn grasp before refinement and of the returned one (equal without refinement);
     distance: (B, K) least distance (m) of the returned hand's scored vertices to the energy's
-    object points (0 for a scene guidance did not see), or None.
+    observed object points (not its estimate of the unseen back; 0 for a scene guidance did not
+    see), or None.
     """
 
     mode: str

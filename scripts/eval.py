@@ -14,7 +14,8 @@ and "Ours + guidance + refinement". --sampler ddim|dpmsolver++ and --steps N cho
 solver, --eta E the DDIM η, --repulsion W the weight of
 the repulsion between the grasps of one scene in guided / refined sampling (default 0, off).
 --config FILE starts every method from a scripts/sample.py settings file's sampling section
-(e.g. configs/sample/edm_head.yaml: η, refinement, selection); the flags apply on top of it.
+(e.g. configs/sample/edm_head.yaml: η, refinement, selection); the flags apply on top of it,
+and the guidance mode is always --guidance's (or CKPT@MODE's), not the file's.
 The guidance settings go into summary.json.
 
 Per-cloud diversity: every method draws max(K, D) grasps per scene in one sampling call

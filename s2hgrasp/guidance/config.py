@@ -112,8 +112,9 @@ class GuidanceConfig:
     guided and refined together, and the K of least final energy are returned, in the order
     they were drawn (an energy that went non-finite ranks last; a scene guidance could not see
     keeps its first K). A candidate none of whose scored vertices is within ``touch_distance``
-    metres of the object points ranks after every one that touches, whatever its energy (a hand
-    away from the object has almost no energy, and is no grasp). 1: no selection. Sampling
+    metres of the observed object points ranks after every one that touches, whatever its
+    energy (a hand away from the object has almost no energy, and is no grasp; one that touches
+    only the mirrored or completed back touches a guess). 1: no selection. Sampling
     costs ``best_of`` times as much. With mode "none" there is no energy to rank by and nothing
     is selected.
     """

@@ -73,7 +73,9 @@ __all__ = [
 class GuidanceProblem:
     """The energy of one batch. surface: B scenes' object points and normals; plane: (B, 4)
     n·x + d = 0, n unit and up; active: (B,) bool, scenes the energy applies to; hand: the hand
-    layer; weights: the energy weights; vertex_ids: (V',) scored vertices or None (all)."""
+    layer; weights: the energy weights; vertex_ids: (V',) scored vertices or None (all);
+    observed: (B, M) bool or None, which of ``surface.points`` the camera saw (the others stand
+    for the unseen back: mirror or completion); None: all of them."""
 
     surface: ObjectSurface
     plane: Tensor
@@ -81,6 +83,7 @@ class GuidanceProblem:
     hand: Any
     weights: EnergyWeights
     vertex_ids: Tensor | None
+    observed: Tensor | None = None
 
 
 def fit_plane(points: Tensor) -> Tensor:
@@ -199,12 +202,13 @@ def guidance_problem(
         picked.append(o[idx])
         seen.append(idx < n_seen)
     w = config.weights
+    observed_mask = torch.stack(seen)
     surface = object_surface(
         torch.stack(picked),
         k=config.normal_neighbours,
         max_points=None,
         generator=None,
-        observed=torch.stack(seen),
+        observed=observed_mask,
         grid_padding=max(w.max_depth, w.pull_radius) + 0.01,
         grid_size=config.grid_size,
         inside=config.inside,
@@ -220,6 +224,7 @@ def guidance_problem(
         hand=hand,
         weights=config.weights,
         vertex_ids=ids,
+        observed=observed_mask,
     )
 
 
@@ -258,7 +263,9 @@ def problem_energy(H: Tensor, *, problem: GuidanceProblem) -> Tensor:
 
 def problem_distance(H: Tensor, *, problem: GuidanceProblem) -> Tensor:
     """H: (B, K, 61) camera-frame hands -> (B, K) least distance (m) of the scored vertices to
-    the energy's object points (0 for inactive scenes)."""
+    the energy's observed object points (``problem.observed``; all of its points when None), 0
+    for inactive scenes. The points standing for the unseen back are left out: a hand that
+    touches only them touches a guess (a mirror image can reach centimetres past the object)."""
     hand = problem.hand
     dtype = getattr(hand, "dtype", H.dtype)
     B, K, _ = H.shape
@@ -270,6 +277,9 @@ def problem_distance(H: Tensor, *, problem: GuidanceProblem) -> Tensor:
             verts = hand.forward_vector(flat, vertex_ids=problem.vertex_ids.to(H.device)).vertices
         verts = verts.reshape(B, -1, 3)
         points = problem.surface.points.to(verts.dtype)
+        if problem.observed is not None:  # unobserved points moved out of reach (1 km)
+            far = torch.full_like(points, 1e3)
+            points = torch.where(problem.observed.to(points.device)[..., None], points, far)
         d2 = knn_points(verts, points, 1).dists[..., 0]  # squared distances (B, K·V')
         dist = d2.clamp_min(0).sqrt().view(B, K, -1).amin(-1).to(H.dtype)
     return torch.where(problem.active[:, None], dist, torch.zeros_like(dist))

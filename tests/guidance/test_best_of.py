@@ -69,8 +69,10 @@ def test_problem_distance_matches_a_brute_force_reference(net, batch):
     )
     got = guided.problem_distance(out.hand, problem=problem)
     verts = net.hand.forward_vector(out.hand.reshape(-1, 61)).vertices.view(2, K, -1, 3)
+    # The distance is to the observed points only, never to the mirrored back.
+    assert not bool(problem.observed.all()) and bool(problem.observed.any(dim=1).all())
     for b in range(2):
-        pts = problem.surface.points[b]
+        pts = problem.surface.points[b][problem.observed[b]]
         ref = torch.cdist(verts[b].reshape(-1, 3).double(), pts.double()).view(K, -1, len(pts))
         torch.testing.assert_close(got[b].double(), ref.amin(-1).amin(-1), atol=1e-6, rtol=0)
 
