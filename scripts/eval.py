@@ -239,8 +239,7 @@ def _sampling_config(args: argparse.Namespace):
     sampling = load_config(SampleConfig, args.config, overrides).sampling
     given = {"sampler": args.sampler, "steps": args.steps, "eta": args.eta}
     sampling = dataclasses.replace(sampling, **{k: v for k, v in given.items() if v is not None})
-    sampling.guidance.validate()
-    sampling.validate()
+    sampling.validate()  # the solver settings and the guidance's
     return sampling
 
 

@@ -118,30 +118,38 @@ def test_bad_input_raises_clear_errors():
         GuidanceConfig(object_estimate="hull").validate()
 
 
-def test_guidance_sees_the_mirrored_back():
+def _synthetic_scene():
+    """(hand, batch, seen object points, table plane, mirror direction u) of one synthetic scene."""
     hand = load_hand("open")
     batch = make_synthetic_batch(
         batch_size=1, num_points=400, hand=hand, generator=torch.Generator().manual_seed(4)
     )
-    labels = batch["point_labels"][0]
-    seen = batch["points"][0][labels == 1].double()
+    seen = batch["points"][0][batch["point_labels"][0] == 1].double()
     plane = batch["table_plane"][0].double()
-    u = mirror_direction(seen.mean(0), plane)
+    return hand, batch, seen, plane, mirror_direction(seen.mean(0), plane)
+
+
+def _surface_depths(hand, batch, u, config: GuidanceConfig, completion=None) -> torch.Tensor:
+    """Depths along u of the points guidance's energy sees for the scene under ``config``."""
+    problem = guided.guidance_problem(
+        points=batch["points"],
+        point_labels=batch["point_labels"],
+        completion=completion,
+        table_plane=batch["table_plane"],
+        model_plane=None,
+        hand=hand,
+        config=config,
+        generator=torch.Generator().manual_seed(0),
+    )
+    return problem.surface.points[0].double() @ u
+
+
+def test_guidance_sees_the_mirrored_back():
+    hand, batch, seen, plane, u = _synthetic_scene()
 
     def surface_depths(estimate: str, completion=None, centre="completion") -> torch.Tensor:
-        problem = guided.guidance_problem(
-            points=batch["points"],
-            point_labels=batch["point_labels"],
-            completion=completion,
-            table_plane=batch["table_plane"],
-            model_plane=None,
-            hand=hand,
-            config=GuidanceConfig(
-                object_estimate=estimate, surface_points=2048, mirror_centre=centre
-            ),
-            generator=torch.Generator().manual_seed(0),
-        )
-        return problem.surface.points[0].double() @ u
+        config = GuidanceConfig(object_estimate=estimate, surface_points=2048, mirror_centre=centre)
+        return _surface_depths(hand, batch, u, config, completion)
 
     far = float((seen @ u).max())
     only_seen = surface_depths("completion")  # no completion given: the observed points only
@@ -170,30 +178,14 @@ def test_by_default_a_completion_in_front_of_the_object_does_not_move_the_mirror
     # object; mirrored about its centroid, the front would land in the space before itself.
     # The default mirror plane passes through view_centre, so it does not move; asked for
     # explicitly, the completion's centroid still decides.
-    hand = load_hand("open")
-    batch = make_synthetic_batch(
-        batch_size=1, num_points=400, hand=hand, generator=torch.Generator().manual_seed(4)
-    )
-    seen = batch["points"][0][batch["point_labels"][0] == 1].double()
-    plane = batch["table_plane"][0].double()
-    u = mirror_direction(seen.mean(0), plane)
+    hand, batch, seen, plane, u = _synthetic_scene()
     gen = torch.Generator().manual_seed(1)
     in_front = seen.mean(0) - 0.08 * u
     completion = in_front + 0.01 * torch.randn(64, 3, generator=gen, dtype=torch.float64)
     completion = completion.float()[None]
 
     def back(config: GuidanceConfig, completion) -> torch.Tensor:
-        problem = guided.guidance_problem(
-            points=batch["points"],
-            point_labels=batch["point_labels"],
-            completion=completion,
-            table_plane=batch["table_plane"],
-            model_plane=None,
-            hand=hand,
-            config=config,
-            generator=torch.Generator().manual_seed(0),
-        )
-        return problem.surface.points[0].double() @ u
+        return _surface_depths(hand, batch, u, config, completion)
 
     assert GuidanceConfig().mirror_centre == "view"
     default = back(GuidanceConfig(surface_points=2048), completion)
