@@ -44,7 +44,7 @@ from s2hgrasp.data.storage import (
 )
 from s2hgrasp.geometry import MeshQuery
 from s2hgrasp.io import atomic_write_text
-from s2hgrasp.scenes.cameras import CameraIntrinsics, camera_rings
+from s2hgrasp.scenes.cameras import CameraIntrinsics, camera_rings, random_cameras
 from s2hgrasp.scenes.raycast import (
     LABEL_OBJECT,
     LABEL_TABLE,
@@ -69,7 +69,7 @@ __all__ = [
 ]
 
 # Seed streams: one purpose per integer, so draws never share a stream.
-_STREAM_SETTLE, _STREAM_VIEW, _STREAM_FULL = 1, 2, 3
+_STREAM_SETTLE, _STREAM_VIEW, _STREAM_FULL, _STREAM_CAMERAS = 1, 2, 3, 4
 
 
 def _stable_int(text: str) -> int:
@@ -86,6 +86,10 @@ def unit_fingerprint(config: BuildConfig) -> str:
     data = config_to_dict(config)
     for key in ("name", "out", "objects", "grasps", "raycast_threads", "splits"):
         data.pop(key)
+    if data["cameras"]["distance_range"] is None:
+        # the paper's rings: builds made before random cameras existed keep their fingerprint
+        for key in ("distance_range", "elevation_range_deg"):
+            data["cameras"].pop(key)
     return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:16]
 
 
@@ -226,9 +230,24 @@ def scene_resting_pose(*, obj, pose_id: int, config: BuildConfig) -> RestingPose
     )
 
 
-def scene_camera_rig(*, world_vertices: np.ndarray, config: BuildConfig):
-    """The camera rings of a scene, aimed at the centre of the object's world bounding box."""
+def scene_camera_rig(
+    *, world_vertices: np.ndarray, config: BuildConfig, object_id: str, pose_id: int
+):
+    """The cameras of scene (object_id, pose_id), aimed at the centre of the object's world
+    bounding box: the paper's rings, or with ``cameras.distance_range`` the seeded random
+    cameras every build of the scene uses."""
     target = 0.5 * (world_vertices.min(axis=0) + world_vertices.max(axis=0))
+    cam = config.cameras
+    if cam.distance_range is not None:
+        rng = np.random.default_rng([config.seed, _stable_int(object_id), pose_id, _STREAM_CAMERAS])
+        return random_cameras(
+            target=target,
+            rings=len(cam.heights),
+            per_ring=cam.per_ring,
+            distance_range=cam.distance_range,
+            elevation_range_deg=cam.elevation_range_deg,
+            rng=rng,
+        )
     return camera_rings(
         target=target,
         heights=config.cameras.heights,
@@ -332,7 +351,9 @@ def build_scene(
     )
 
     world_verts = obj.vertices @ pose.rotation.T + pose.translation
-    rig = scene_camera_rig(world_vertices=world_verts, config=config)
+    rig = scene_camera_rig(
+        world_vertices=world_verts, config=config, object_id=obj.object_id, pose_id=pose_id
+    )
     caster = SceneRaycaster(
         object_vertices=world_verts,
         object_faces=obj.faces,

@@ -113,6 +113,8 @@ def card_from_units(
             "fx_px": round(intr.fx, 3),
             "hfov_deg": cam.hfov_deg,
             "depth_noise_std_m": cam.depth_noise_std,
+            "distance_range_m": None if cam.distance_range is None else list(cam.distance_range),
+            "elevation_range_deg": list(cam.elevation_range_deg),
         },
         splits={
             s.name: {
@@ -136,6 +138,22 @@ def load_card(path: str | Path) -> DatasetCard:
     return DatasetCard(**json.loads(path.read_text()))
 
 
+def _camera_layout(cam: dict) -> str:
+    """The card's camera line: the paper's rings, or the random cameras' ranges (cards written
+    before random cameras have no ``distance_range_m``)."""
+    rng = cam.get("distance_range_m")
+    if rng is not None:
+        elo, ehi = cam["elevation_range_deg"]
+        return (
+            f"{cam['per_ring']} per group at random distances {rng[0]:.2f}-{rng[1]:.2f} m and "
+            f"elevations {elo:.0f}-{ehi:.0f} deg"
+        )
+    return (
+        f"rings at {', '.join(f'{h:.2f}' for h in cam['heights_m'])} m, {cam['per_ring']} per "
+        f"ring, radius {cam['radius_m']:.2f} m"
+    )
+
+
 def format_card(card: DatasetCard) -> str:
     """A printable summary of the card."""
 
@@ -150,10 +168,8 @@ def format_card(card: DatasetCard) -> str:
         f"  per category  {counts(card.objects_per_category)}",
         f"  scenes      {card.scenes_kept} kept of {card.scenes_total} "
         f"({card.poses_per_object} poses per object; {card.unsettled_poses} hit the step limit)",
-        f"  views       {card.views_per_scene} per scene: rings at "
-        f"{', '.join(f'{h:.2f}' for h in cam['heights_m'])} m, {cam['per_ring']} per ring, "
-        f"radius {cam['radius_m']:.2f} m, {cam['image'][0]}x{cam['image'][1]} px, "
-        f"fx {cam['fx_px']:.1f} px",
+        f"  views       {card.views_per_scene} per scene: {_camera_layout(cam)}, "
+        f"{cam['image'][0]}x{cam['image'][1]} px, fx {cam['fx_px']:.1f} px",
         f"  samples     {card.samples} ({card.points_per_sample['object']} object + "
         f"{card.points_per_sample['table']} table points; {card.full_points} full-object points)",
         f"  grasps      {card.grasps_total} in the grasp files; "

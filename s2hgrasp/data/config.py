@@ -47,6 +47,12 @@ class CameraConfig:
     height: int = 480
     hfov_deg: float = 60.0
     depth_noise_std: float = 0.0  # metres at 1 m depth, grows as z²; 0 = off, as in the paper
+    # None: the paper's rings (heights, per_ring, radius). (lo, hi) metres: every camera of a
+    # scene at its own seeded distance from the object's box centre in [lo, hi] and elevation in
+    # elevation_range_deg (``s2hgrasp.scenes.cameras.random_cameras``), len(heights) × per_ring
+    # cameras as before, so a model sees the cameras users hold, not three fixed rings.
+    distance_range: tuple[float, float] | None = None
+    elevation_range_deg: tuple[float, float] = (10.0, 75.0)
 
     def intrinsics(self) -> CameraIntrinsics:
         return CameraIntrinsics.from_fov(
@@ -128,3 +134,15 @@ class BuildConfig:
         if self.table_size <= 0:
             raise ValueError(f"table_size must be positive, got {self.table_size}")
         self.cameras.intrinsics()
+        cam = self.cameras
+        if cam.distance_range is not None:
+            lo, hi = cam.distance_range
+            elo, ehi = cam.elevation_range_deg
+            if not 0 < lo <= hi:
+                raise ValueError(
+                    f"cameras.distance_range must satisfy 0 < lo <= hi metres, got {[lo, hi]}"
+                )
+            if not 0 < elo <= ehi < 90:
+                raise ValueError(
+                    f"cameras.elevation_range_deg must satisfy 0 < lo <= hi < 90, got {[elo, ehi]}"
+                )

@@ -234,7 +234,10 @@ class ObjectFolderScenes:
         pose = self._pose(obj_index, pose_id)
         cfg = self.build
         world = obj.vertices @ pose.rotation.T + pose.translation
-        extrinsic = scene_camera_rig(world_vertices=world, config=cfg).extrinsics[view_id]
+        rig = scene_camera_rig(
+            world_vertices=world, config=cfg, object_id=obj.object_id, pose_id=pose_id
+        )
+        extrinsic = rig.extrinsics[view_id]
         caster = SceneRaycaster(
             object_vertices=world,
             object_faces=obj.faces,

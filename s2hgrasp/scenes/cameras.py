@@ -7,6 +7,10 @@ of ``CameraConfig.radius``), which keeps every camera 0.47–0.76 m from the obj
 working range of a structured-light / active-stereo sensor and close enough that a 10 cm object
 covers several thousand pixels at 640×480.
 
+Real captures come from anywhere: ``random_cameras`` places each camera at its own seeded
+distance and elevation instead (``CameraConfig.distance_range``), the same count and ring
+layout, so a dataset can cover the cameras users hold, not only the paper's three rings.
+
 Intrinsics default to a common VGA depth sensor: 640×480 with a 60° horizontal field of view
 (fx = fy ≈ 554.3 px, principal point at the image centre), the figures of e.g. an Orbbec Astra.
 
@@ -22,7 +26,7 @@ import math
 
 import numpy as np
 
-__all__ = ["CameraIntrinsics", "CameraRig", "camera_rings", "look_at"]
+__all__ = ["CameraIntrinsics", "CameraRig", "camera_rings", "look_at", "random_cameras"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -138,4 +142,53 @@ def camera_rings(
         positions=np.stack(positions),
         ring=np.asarray(rings),
         heights=np.asarray(hs, dtype=np.float64),
+    )
+
+
+def random_cameras(
+    *,
+    target: np.ndarray,
+    rings: int,
+    per_ring: int,
+    distance_range: tuple[float, float],
+    elevation_range_deg: tuple[float, float],
+    rng: np.random.Generator,
+) -> CameraRig:
+    """``rings`` × ``per_ring`` cameras looking at ``target``, each at its own distance and
+    elevation.
+
+    target: (3,) world-frame point the cameras look at (its height above the table, z, adds to
+    each camera's). distance_range: metres (lo, hi) from ``target``, drawn uniformly per camera.
+    elevation_range_deg: degrees (lo, hi) above the horizontal through ``target``, drawn
+    uniformly per camera, inside (0, 90). Within a ring the azimuths are 2π / per_ring apart
+    from a random offset per ring, so every ring still goes all the way round. Ordered ring by
+    ring, then by azimuth, like :func:`camera_rings`; ``ring`` numbers the groups (they share
+    no height here).
+    """
+    lo, hi = (float(x) for x in distance_range)
+    elo, ehi = (float(x) for x in elevation_range_deg)
+    if rings <= 0 or per_ring <= 0:
+        raise ValueError("random_cameras needs at least one ring with at least one camera")
+    if not 0 < lo <= hi:
+        raise ValueError(f"camera distance_range must satisfy 0 < lo <= hi, got {distance_range}")
+    if not 0 < elo <= ehi < 90:
+        raise ValueError(
+            f"camera elevation_range_deg must satisfy 0 < lo <= hi < 90, got {elevation_range_deg}"
+        )
+    target = np.asarray(target, dtype=np.float64)
+    n = rings * per_ring
+    ring = np.repeat(np.arange(rings), per_ring)
+    offsets = rng.uniform(0.0, 2.0 * math.pi, size=rings)
+    phi = offsets[ring] + 2.0 * math.pi * np.tile(np.arange(per_ring), rings) / per_ring
+    dist = rng.uniform(lo, hi, size=n)
+    elev = np.deg2rad(rng.uniform(elo, ehi, size=n))
+    horiz = dist * np.cos(elev)
+    eyes = target + np.stack(
+        [horiz * np.cos(phi), horiz * np.sin(phi), dist * np.sin(elev)], axis=1
+    )
+    return CameraRig(
+        extrinsics=np.stack([look_at(eye=e, target=target) for e in eyes]),
+        positions=eyes,
+        ring=ring,
+        heights=eyes[:, 2].copy(),
     )

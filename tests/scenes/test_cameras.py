@@ -1,11 +1,11 @@
-"""Camera rings: heights, counts, spacing, look-at geometry and the pinhole model."""
+"""Camera rings and random cameras: counts, spacing, look-at geometry and the pinhole model."""
 
 import math
 
 import numpy as np
 import pytest
 
-from s2hgrasp.scenes.cameras import CameraIntrinsics, camera_rings, look_at
+from s2hgrasp.scenes.cameras import CameraIntrinsics, camera_rings, look_at, random_cameras
 
 
 def test_rings_default_heights_counts_and_spacing():
@@ -55,3 +55,60 @@ def test_intrinsics_from_fov_projects_the_fov_edges():
     assert K.shape == (3, 3) and K[0, 2] == pytest.approx(319.5) and K[1, 2] == pytest.approx(239.5)
     with pytest.raises(ValueError, match="hfov"):
         CameraIntrinsics.from_fov(width=640, height=480, hfov_deg=180.0)
+
+
+def _random_rig(seed=0, **kw):
+    args = dict(
+        target=np.array([0.02, -0.01, 0.06]),
+        rings=3,
+        per_ring=12,
+        distance_range=(0.35, 1.1),
+        elevation_range_deg=(10.0, 75.0),
+        rng=np.random.default_rng(seed),
+    )
+    args.update(kw)
+    return args["target"], random_cameras(**args)
+
+
+def test_random_cameras_lie_in_their_ranges_and_go_round_each_group():
+    target, rig = _random_rig()
+    assert len(rig) == 36 and np.bincount(rig.ring).tolist() == [12, 12, 12]
+    rel = rig.positions - target
+    dist = np.linalg.norm(rel, axis=1)
+    elev = np.degrees(np.arcsin(rel[:, 2] / dist))
+    assert dist.min() >= 0.35 and dist.max() <= 1.1
+    assert elev.min() >= 10.0 and elev.max() <= 75.0
+    assert dist.std() > 0.1 and elev.std() > 10.0  # really spread, not one ring
+    np.testing.assert_allclose(rig.heights, rig.positions[:, 2])
+    for g in range(3):
+        az = np.unwrap(np.arctan2(rel[rig.ring == g, 1], rel[rig.ring == g, 0]))
+        np.testing.assert_allclose(np.diff(az), math.radians(30.0), atol=1e-9)
+    for E, eye in zip(rig.extrinsics, rig.positions, strict=True):
+        R = E[:3, :3]
+        np.testing.assert_allclose(R @ R.T, np.eye(3), atol=1e-12)
+        t_cam = R @ target + E[:3, 3]
+        np.testing.assert_allclose(t_cam[:2], 0.0, atol=1e-12)  # target on the optical axis
+        assert t_cam[2] == pytest.approx(np.linalg.norm(target - eye))
+
+
+def test_random_cameras_follow_the_seed():
+    _, a = _random_rig(seed=3)
+    _, b = _random_rig(seed=3)
+    _, c = _random_rig(seed=4)
+    np.testing.assert_array_equal(a.extrinsics, b.extrinsics)
+    assert not np.allclose(a.positions, c.positions)
+
+
+@pytest.mark.parametrize(
+    "kw",
+    [
+        {"distance_range": (0.8, 0.4)},
+        {"distance_range": (0.0, 0.4)},
+        {"elevation_range_deg": (10.0, 90.0)},
+        {"elevation_range_deg": (-5.0, 30.0)},
+        {"rings": 0},
+    ],
+)
+def test_random_cameras_reject_impossible_ranges(kw):
+    with pytest.raises(ValueError):
+        _random_rig(**kw)
