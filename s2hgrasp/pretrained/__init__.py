@@ -5,8 +5,9 @@ Global Perception) trained with ``configs/small_cpu.yaml`` sizes on the ``small`
 dataset (View-S2HGD split) with the open hand; one grasp per cloud.
 
 ``s2hgrasp_medium_view_edm.pt`` (:data:`EDM_CHECKPOINT`): the same sizes with the edm denoiser
-head (``configs/medium/s2hgrasp_view_edm.yaml``), trained on the ``medium`` dataset; several
-different grasps per cloud. Sample it with ``configs/sample/edm_head.yaml``.
+head (``configs/medium/s2hgrasp_view_edm_cams.yaml``), trained on the ``medium_cams`` dataset
+(the ``medium`` objects seen by cameras at random distances and elevations); several different
+grasps per cloud. Sample it with ``configs/sample/edm_head.yaml``.
 
 The README's model cards give the data, commands and metrics of both.
 """
