@@ -64,6 +64,14 @@ def test_tiny_config_builds_in_under_a_minute_and_renders(tmp_path, tiny_grasps,
         (["--config", "configs/data/tiny.yaml", "cloud.object_pts=3"], "unknown config key"),
         (["--config", "configs/data/tiny.yaml", "--shard", "2/2"], "shards are numbered from 0"),
         (["--config", "configs/data/tiny.yaml", "settle.poses=0"], "settle.poses"),
+        (
+            ["--config", "configs/data/medium_cams.yaml", "cameras.distance_range=[0.9,0.3]"],
+            "cameras.distance_range",
+        ),
+        (
+            ["--config", "configs/data/medium_cams.yaml", "cameras.elevation_range_deg=[10,95]"],
+            "cameras.elevation_range_deg",
+        ),
     ],
 )
 def test_build_cli_bad_input_is_one_line(args, message, tmp_path):
