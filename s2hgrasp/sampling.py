@@ -17,7 +17,8 @@ The pieces:
   (:func:`s2hgrasp.guidance.guided.guided_x0`), and the scheduler steps with it. A one-pass
   generator (GraspCVAE) is called through its ``sample``; a two-stage pipeline completes the
   cloud with its PCN and samples its second stage on the completed cloud. Refinement
-  (``mode="refined"``) then runs a few Adam steps on the physics energy of the drawn hands,
+  (``mode="refined"``) then runs a few Adam steps on the physics energy of the drawn hands
+  and closes their fingers onto the object (``GuidanceConfig.close_press``),
   and with any guidance the hands are last lifted clear of the table plane
   (``GuidanceConfig.table_clearance``). With ``guidance.best_of`` = M > 1, M × K candidates
   per scene go through all of that and the K of least final energy are returned
@@ -474,6 +475,14 @@ def _draw(
         res = refine(H, problem=problem, config=g, normalizer=normalizer)
         H, nonfinite, after, steps_run = res.hand, res.nonfinite, res.energy_after, res.steps
         before = res.energy_before
+    if mode == "refined" and g.close_press is not None:
+        from s2hgrasp.guidance.guided import close_fingers
+
+        closed = close_fingers(H, problem=problem, press=g.close_press, max_bend=g.close_max_bend)
+        if not torch.equal(closed, H):
+            H = closed
+            with torch.no_grad():
+                after = problem_energy(H, problem=problem)
     if g.table_clearance is not None:
         from s2hgrasp.guidance.guided import lift_above_table
 

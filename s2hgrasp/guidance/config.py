@@ -53,7 +53,7 @@ __all__ = [
 GuidanceMode = Literal["none", "guided", "refined"]
 GUIDANCE_MODES: tuple[str, ...] = ("none", "guided", "refined")
 OBJECT_ESTIMATES: tuple[str, ...] = ("mirror", "completion", "both")
-MIRROR_CENTRES: tuple[str, ...] = ("completion", "view")
+MIRROR_CENTRES: tuple[str, ...] = ("completion", "view", "silhouette")
 
 
 def default_energy_weights() -> EnergyWeights:
@@ -101,7 +101,9 @@ class GuidanceConfig:
     "mirror" (the observed points reflected through a vertical plane behind them, see
     ``mirror_centre``), "completion" (the model's completion points), or "both".
     mirror_centre: where the mirror plane passes: "view" (the default,
-    :func:`s2hgrasp.guidance.symmetry.view_centre`, from the observed points alone) or
+    :func:`s2hgrasp.guidance.symmetry.view_centre`, from the observed points alone),
+    "silhouette" (:func:`s2hgrasp.guidance.symmetry.silhouette_centre`, also from the observed
+    points: nearer the true centre, but its refined hands held worse; README) or
     "completion" (the centroid of the model's completion, else "view"). The completion's
     centroid is the better centre on views like the training cameras and far the worse on
     others: on captures from cameras the datasets never use (``scripts/score_example.py
@@ -117,6 +119,10 @@ class GuidanceConfig:
     only the mirrored or completed back touches a guess). 1: no selection. Sampling
     costs ``best_of`` times as much. With mode "none" there is no energy to rank by and nothing
     is selected.
+    close_press: metres or None; after refinement each finger and the thumb close (bend at all
+    their joints) until they press this far into the energy's object, by at most
+    ``close_max_bend`` radians (:func:`s2hgrasp.guidance.guided.close_fingers`); None: off.
+    Mode "refined" only; the selection of ``best_of`` ranks the closed hands.
     """
 
     mode: GuidanceMode = "refined"
@@ -141,6 +147,8 @@ class GuidanceConfig:
     mirror_centre: str = "view"
     best_of: int = 1
     touch_distance: float = 0.005
+    close_press: float | None = 0.0015
+    close_max_bend: float = 1.0
 
     def validate(self) -> None:
         if self.mode not in GUIDANCE_MODES:
@@ -194,6 +202,14 @@ class GuidanceConfig:
             raise ValueError(
                 f"guidance mirror_centre must be one of {', '.join(MIRROR_CENTRES)}, got "
                 f"{self.mirror_centre!r}"
+            )
+        if self.close_press is not None and not 0 <= self.close_press <= 0.01:
+            raise ValueError(
+                f"guidance close_press must be None or in [0, 0.01] m, got {self.close_press}"
+            )
+        if not 0 < self.close_max_bend <= math.pi / 2:
+            raise ValueError(
+                f"guidance close_max_bend must be in (0, π/2] rad, got {self.close_max_bend}"
             )
         if self.table_clearance is not None and not 0 <= self.table_clearance <= 0.05:
             raise ValueError(

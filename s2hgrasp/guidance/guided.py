@@ -52,7 +52,7 @@ from s2hgrasp.guidance.energy import (
     object_surface,
     pull_vertex_ids,
 )
-from s2hgrasp.guidance.symmetry import mirror_points
+from s2hgrasp.guidance.symmetry import mirror_points, silhouette_centre
 from s2hgrasp.hand.params import BETAS, HAND_DIM, HAND_POSE, TRANSL
 
 __all__ = [
@@ -182,6 +182,8 @@ def guidance_problem(
             use_comp = comp is not None and config.mirror_centre == "completion"
             centre = comp.mean(0) if use_comp else None
             try:
+                if config.mirror_centre == "silhouette":
+                    centre = silhouette_centre(obj, plane)
                 back.append(mirror_points(obj, plane=plane, centre=centre))
             except ValueError as err:  # a camera straight above the object: no mirror plane
                 _warn(f"scene {b}: {err}; not mirrored")
@@ -448,3 +450,97 @@ def lift_above_table(H: Tensor, *, problem: GuidanceProblem, clearance: float) -
         moved = H.clone()
         moved[..., TRANSL] = H[..., TRANSL] + lift[..., None] * plane[:, None, :3]
         return torch.where((lift > 0)[..., None], moved, H)
+
+
+# Digits of the 15 finger joints (hand_pose order: index, middle, pinky, ring, thumb; three
+# joints each), and how much of a closing angle t each joint of a digit takes
+# (proximal, middle, distal).
+_DIGIT_JOINTS = ((0, 1, 2), (3, 4, 5), (6, 7, 8), (9, 10, 11), (12, 13, 14))
+_FINGER_PROFILE = (1.0, 1.0, 0.8)
+_THUMB_PROFILE = (0.3, 1.0, 1.0)
+
+
+def _digit_of_vertex(hand: Any) -> Tensor:
+    """(V,) long: the digit 0..4 (index, middle, pinky, ring, thumb: ``_DIGIT_JOINTS``) whose
+    joint skins each vertex most, −1 for the palm (the wrist joint)."""
+    joint = hand.weights.argmax(dim=1)  # (V,) 0 wrist, 1..15 finger joints
+    return torch.where(joint > 0, (joint - 1) // 3, torch.full_like(joint, -1))
+
+
+def close_fingers(
+    H: Tensor, *, problem: GuidanceProblem, press: float, max_bend: float, steps: int = 24
+) -> Tensor:
+    """Close each finger until it presses ``press`` metres into the energy's object.
+
+    A hand fixed in space holds an object only where it presses into it, and closing the
+    fingers presses toward the palm and the thumb, from the side opposite the palm, whatever
+    the estimate's normals say. Each digit bends all its joints about their anatomical bend
+    axes (``JointLimits`` frames; per-joint shares ``_FINGER_PROFILE`` / ``_THUMB_PROFILE``)
+    by the least angle t ∈ [0, max_bend] radians at which its deepest scored vertex reaches
+    ``press`` (a grid of ``steps`` angles, then linear interpolation). A digit already that
+    deep, or that reaches no object within ``max_bend``, keeps its pose; the palm never moves.
+    The result is clamped to the joint limits.
+
+    H: (B, K, 61) camera-frame hands. Returns (B, K, 61); hands of inactive scenes and hands
+    none of whose digits closes are returned bit for bit.
+    """
+    if press < 0 or max_bend <= 0 or steps < 2:
+        raise ValueError(
+            f"close_fingers needs press >= 0, max_bend > 0, steps >= 2; got {press}, "
+            f"{max_bend}, {steps}"
+        )
+    from s2hgrasp.guidance.energy import _nearest, _penetration
+
+    B, K, _ = H.shape
+    hand = problem.hand
+    dtype = getattr(hand, "dtype", H.dtype)
+    limits = hand.joint_limits
+    ids = problem.vertex_ids
+    digit = _digit_of_vertex(hand).to(H.device)
+    if ids is not None:
+        ids = ids.to(H.device)
+        digit = digit[ids]
+    profile = torch.zeros(15, dtype=dtype, device=H.device)
+    for d, joints in enumerate(_DIGIT_JOINTS):
+        shares = _THUMB_PROFILE if d == 4 else _FINGER_PROFILE
+        profile[list(joints)] = torch.tensor(shares, dtype=dtype, device=H.device)
+    bend_axis = torch.zeros(15, 3, dtype=dtype, device=H.device)
+    bend_axis[:, 2] = 1.0  # (twist, spread, bend) components
+    one_bend = limits.from_components((profile[:, None] * bend_axis)[None]).view(15, 3)
+
+    angles = torch.linspace(0.0, max_bend, steps, dtype=dtype, device=H.device)  # (T,)
+    flat = H.reshape(B * K, HAND_DIM).to(dtype)
+    with torch.no_grad():
+        # Every digit bent by every grid angle at once: (T, B·K, 61).
+        posed = flat[None].repeat(steps, 1, 1)
+        posed[..., HAND_POSE] = flat[None, :, HAND_POSE] + angles[:, None, None] * one_bend.reshape(
+            1, 1, 45
+        )
+        out = hand.forward_vector(posed.reshape(steps * B * K, HAND_DIM), vertex_ids=ids)
+        V = out.vertices.shape[1]
+        verts = out.vertices.reshape(steps, B, K * V, 3).permute(1, 0, 2, 3).reshape(B, -1, 3)
+        near = _nearest(verts, problem.surface)
+        depth = _penetration(near, problem.weights.max_depth).view(B, steps, K, V)
+        # Deepest vertex of each digit: (B, T, K, 5).
+        member = digit[None, :] == torch.arange(5, device=H.device)[:, None]  # (5, V)
+        deepest = (depth[..., None, :] * member).amax(-1)
+        reached = deepest >= press  # (B, T, K, 5)
+        first = torch.where(
+            reached.any(1),
+            reached.to(torch.int64).argmax(1),
+            torch.zeros_like(reached[:, 0], dtype=torch.int64),
+        )  # (B, K, 5); 0: already there, or never
+        lo = (first - 1).clamp_min(0)
+        d_hi = deepest.gather(1, first[:, None]).squeeze(1)
+        d_lo = deepest.gather(1, lo[:, None]).squeeze(1)
+        frac = ((press - d_lo) / (d_hi - d_lo).clamp_min(1e-9)).clamp(0.0, 1.0)
+        t = torch.where(first > 0, angles[lo] + frac * (angles[first] - angles[lo]), 0.0)
+        t = torch.where(problem.active[:, None, None], t, torch.zeros_like(t))  # (B, K, 5)
+        per_joint = t.repeat_interleave(3, dim=-1)  # (B, K, 15), digit-major as _DIGIT_JOINTS
+        delta = (per_joint[..., None] * one_bend).reshape(B, K, 45)
+        pose = H[..., HAND_POSE] + delta.to(H.dtype)
+        clamped = limits.clamp(pose.reshape(B * K, 45).to(limits.lower.dtype)).view(B, K, 45)
+        closed = torch.cat(
+            [H[..., : HAND_POSE.start], clamped.to(H.dtype), H[..., HAND_POSE.stop :]], -1
+        )
+        return torch.where((t > 0).any(-1, keepdim=True), closed, H)

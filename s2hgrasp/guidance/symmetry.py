@@ -37,7 +37,14 @@ import math
 import torch
 from torch import Tensor
 
-__all__ = ["CYLINDER_DEPTH", "mirror_points", "mirror_direction", "view_centre"]
+__all__ = [
+    "CYLINDER_DEPTH",
+    "SILHOUETTE_SHARE",
+    "mirror_direction",
+    "mirror_points",
+    "silhouette_centre",
+    "view_centre",
+]
 
 CYLINDER_DEPTH = math.pi / 4
 """Mean depth of a vertical cylinder's visible points in front of its axis, in radii."""
@@ -78,6 +85,41 @@ def _view_centre(points: Tensor, n: Tensor, viewpoint: Tensor | None) -> Tensor:
     lateral = points @ torch.linalg.cross(n, u)
     half = 0.5 * (lateral.max() - lateral.min())
     return mean + CYLINDER_DEPTH * half * u
+
+
+SILHOUETTE_SHARE = 0.1
+"""Share of the half-width at each lateral end whose points make the silhouette band."""
+
+
+def _silhouette_centre(points: Tensor, n: Tensor, viewpoint: Tensor | None) -> Tensor:
+    """:func:`silhouette_centre` for a unit normal ``n`` (inputs already checked)."""
+    eye = torch.zeros(3, dtype=points.dtype, device=points.device)
+    if viewpoint is not None:
+        eye = viewpoint.to(points)
+    mean = points.mean(0)
+    u = _horizontal(mean, n, viewpoint)
+    lateral = points @ torch.linalg.cross(n, u)
+    lo, hi = lateral.min(), lateral.max()
+    half, mid = 0.5 * (hi - lo), 0.5 * (hi + lo)
+    band = (lateral - mid).abs() >= (1.0 - SILHOUETTE_SHARE) * half
+    centre = mean + ((points[band] @ u).mean() - mean @ u) * u
+    # The rays that graze a round object of radius R at distance D touch it R²/D in front of
+    # its centre along the ray; the horizontal part of that offset is R²·D_h/D².
+    ray = centre - eye
+    horizontal = (ray - (ray @ n) * n).norm()
+    return centre + (half.square() * horizontal / ray.square().sum().clamp_min(1e-12)) * u
+
+
+def silhouette_centre(points: Tensor, plane: Tensor, viewpoint: Tensor | None = None) -> Tensor:
+    """(3,) the object's centre from its observed points (N, 3) alone, by its silhouette: the
+    points at the two lateral ends of the view (the outer ``SILHOUETTE_SHARE`` of the
+    half-width on each side) are near where the camera's rays graze the object, which for a
+    round object is at the depth of its centre, up to the perspective offset R²/D that is
+    added back. The band's points also include some of the front curving toward the camera:
+    for a cylinder seen level they lie 0.29 R in front of the axis on average. Unlike
+    :func:`view_centre` it does not assume that the visible points are a cylinder's side, so a
+    top or an inside in view does not pull it back."""
+    return _silhouette_centre(points, _check(points, plane), viewpoint)
 
 
 def mirror_direction(at: Tensor, plane: Tensor, viewpoint: Tensor | None = None) -> Tensor:

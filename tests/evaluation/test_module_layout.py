@@ -17,6 +17,7 @@ ALLOWED = {
     "run": {"scenes", "records", "report"},
     "benchmark": set(),
     "denoiser": set(),
+    "holding": set(),
 }
 
 

@@ -158,3 +158,22 @@ def test_guidance_reaches_the_two_stage_and_cvae_paths(hand, batch):
         refined = _sample(model, batch, "refined", refine_steps=4)
         g = refined.guidance
         assert g.mode == "refined" and (g.energy_after <= g.energy_before + 1e-6).all()
+
+
+def test_closing_runs_after_refinement_and_moves_only_the_fingers(net, batch):
+    kept = _sample(net, batch, "refined", close_press=None)
+    closed = _sample(net, batch, "refined", close_press=0.0015, close_max_bend=1.0)
+    a, b = kept.hand, closed.hand
+    assert torch.isfinite(b).all()
+    assert torch.equal(a[..., :10], b[..., :10])  # shape
+    assert torch.equal(a[..., 55:58], b[..., 55:58])  # wrist orientation
+    assert not torch.equal(a[..., 10:55], b[..., 10:55])  # some finger closed
+    # The report scores the hands that are returned.
+    problem = _problem(net, batch)
+    assert torch.allclose(
+        closed.guidance.energy_after, guided.problem_energy(b, problem=problem), atol=1e-5
+    )
+    # "guided" has no refinement and no closing: bit for bit the same either way.
+    g0 = _sample(net, batch, "guided", close_press=None).hand
+    g1 = _sample(net, batch, "guided", close_press=0.0015).hand
+    assert torch.equal(g0, g1)

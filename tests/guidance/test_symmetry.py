@@ -195,3 +195,68 @@ def test_by_default_a_completion_in_front_of_the_object_does_not_move_the_mirror
     assert float(default.max()) == pytest.approx(want, abs=2e-3)
     asked = back(GuidanceConfig(surface_points=2048, mirror_centre="completion"), completion)
     assert float(asked.min()) < float((seen @ u).min()) - 0.05  # in front of the seen front
+
+
+def _raycast(eye: torch.Tensor, shape: str, *, size: float, pixels: int = 160) -> torch.Tensor:
+    """The points a pinhole camera at ``eye`` (world frame, z up, table z = 0) sees of a shape
+    centred on the z axis: a cylinder (radius ``size``, height 3·size, side and top) or a
+    sphere (radius ``size`` resting on the table). Exact ray intersections, a square pixel grid
+    over the shape's view cone."""
+    target = torch.tensor([0.0, 0.0, 1.5 * size if shape == "cylinder" else size], dtype=eye.dtype)
+    fwd = torch.nn.functional.normalize(target - eye, dim=0)
+    up = torch.tensor([0.0, 0.0, 1.0], dtype=eye.dtype)
+    right = torch.nn.functional.normalize(torch.linalg.cross(fwd, up), dim=0)
+    down = torch.linalg.cross(fwd, right)
+    half = 2.5 * size / float((target - eye).norm())
+    g = torch.linspace(-half, half, pixels, dtype=eye.dtype)
+    a, b = torch.meshgrid(g, g, indexing="ij")
+    d = torch.nn.functional.normalize(
+        fwd + a.reshape(-1, 1) * right + b.reshape(-1, 1) * down, dim=1
+    )
+    inf = torch.full((len(d),), math.inf, dtype=eye.dtype)
+    if shape == "sphere":
+        oc = eye - target
+        bq = d @ oc
+        disc = bq**2 - (oc @ oc - size**2)
+        t = torch.where(disc > 0, -bq - torch.sqrt(disc.clamp_min(0)), inf)
+    else:
+        h = 3 * size
+        ox, oy, oz = eye
+        A = d[:, 0] ** 2 + d[:, 1] ** 2
+        B = 2 * (ox * d[:, 0] + oy * d[:, 1])
+        disc = B**2 - 4 * A * (ox**2 + oy**2 - size**2)
+        t_side = (-B - torch.sqrt(disc.clamp_min(0))) / (2 * A)
+        z_side = oz + t_side * d[:, 2]
+        t_side = torch.where((disc > 0) & (z_side >= 0) & (z_side <= h), t_side, inf)
+        t_top = (h - oz) / d[:, 2]
+        p_top = eye + t_top[:, None] * d
+        on_top = (p_top[:, 0] ** 2 + p_top[:, 1] ** 2 <= size**2) & (t_top > 0)
+        t = torch.minimum(t_side, torch.where(on_top, t_top, inf))
+    hit = torch.isfinite(t)
+    return eye + t[hit, None] * d[hit]
+
+
+@pytest.mark.parametrize("shape", ["cylinder", "sphere"])
+@pytest.mark.parametrize(("distance", "elevation_deg"), [(0.5, 20.0), (0.5, 50.0), (0.3, 65.0)])
+def test_the_silhouette_centre_of_a_round_object_is_near_its_axis(shape, distance, elevation_deg):
+    from s2hgrasp.guidance.symmetry import silhouette_centre
+
+    size = 0.04
+    el = math.radians(elevation_deg)
+    eye = torch.tensor(
+        [distance * math.cos(el), 0.3 * distance * math.cos(el), distance * math.sin(el)],
+        dtype=torch.float64,
+    )
+    pts = _raycast(eye, shape, size=size)
+    plane = torch.tensor([0.0, 0.0, 1.0, 0.0], dtype=torch.float64)
+    c = silhouette_centre(pts, plane, viewpoint=eye)
+    u = mirror_direction(c, plane, viewpoint=eye)
+    # Along the mirror direction (the only coordinate the mirror uses), within 0.3 R of the
+    # axis: the band's points of a cylinder's side seen level lie 0.29 R in front of its
+    # silhouette on average (the mean of √(1 − s²) over s ∈ [0.9, 1]); a top in view adds
+    # points behind that pull it back toward the axis.
+    err = float(c[:2] @ u[:2])
+    assert abs(err) < 0.3 * size
+    # The mirror about it reaches behind the axis by the radius plus twice that error.
+    back = mirror_points(pts, plane=plane, centre=c, viewpoint=eye)
+    assert abs(float((back[:, :2] @ u[:2]).max()) - (size + 2 * err)) < 0.003

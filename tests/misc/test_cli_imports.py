@@ -76,6 +76,8 @@ CASES = [
     ("score_example", ["--checkpoint", "/nonexistent.pt"], 2, "does not exist"),
     ("score_example", ["--config", "/nonexistent.yaml"], 2, "does not exist"),
     ("score_example", ["--cameras", "example,nowhere"], 2, "unknown nowhere"),
+    ("diagnose_holding", ["/nonexistent_eval"], 2, "does not exist"),
+    ("diagnose_holding", ["{tmp}", "--raw", "A"], 2, "does not exist"),
     (
         "import_grasps",
         ["--annotations", "/nonexistent.json", "--objects", "procedural:box:0", "--out", "x"],

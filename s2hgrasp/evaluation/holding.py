@@ -1,0 +1,88 @@
+"""Why grasps hold or not: contact geometry of scored grasps against the true object (analysis).
+
+Used by ``scripts/diagnose_holding.py`` on the per-grasp records of ``scripts/eval.py``; it
+reads the true meshes, so it is for understanding results, never for a generator.
+
+- :func:`contact_balance`: ‖Σ nᵢ‖ / count over a hand's contacts, nᵢ the outward normal of the
+  surface at contact i: 0 when the contacts surround the object, 1 when they are all on one
+  side. A hand fixed in space holds an object in the protocol's simulation only by pressing on
+  it from opposite sides, so a low balance is what holding needs.
+- :func:`unseen_fingertips`: for each fingertip near the object, whether the nearest surface
+  point is one the camera did not see.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+__all__ = ["SurfaceSample", "contact_balance", "unseen_fingertips"]
+
+
+class SurfaceSample:
+    """Points on a surface with outward unit normals, and a nearest-point query.
+
+    points, normals: (P, 3) float; hidden: (P,) bool or None, the points no camera saw.
+    """
+
+    def __init__(
+        self, points: np.ndarray, normals: np.ndarray, hidden: np.ndarray | None = None
+    ) -> None:
+        points = np.asarray(points, dtype=np.float64)
+        normals = np.asarray(normals, dtype=np.float64)
+        if points.ndim != 2 or points.shape[1] != 3 or normals.shape != points.shape:
+            raise ValueError(
+                f"points and normals must both be (P, 3), got {points.shape}, {normals.shape}"
+            )
+        if len(points) == 0:
+            raise ValueError("a surface sample needs at least one point")
+        self.points, self.normals = points, normals
+        self.hidden = None if hidden is None else np.asarray(hidden, dtype=bool)
+        self.tree = cKDTree(points)
+
+    def nearest(self, query: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """query (Q, 3) -> (distance (Q,), signed height (Q,), index (Q,)): the height is
+        (q − p)·n of the nearest point p, negative behind (inside) the surface."""
+        q = np.asarray(query, dtype=np.float64)
+        dist, idx = self.tree.query(q)
+        height = ((q - self.points[idx]) * self.normals[idx]).sum(-1)
+        return dist, height, idx
+
+
+def contact_balance(
+    vertices: np.ndarray, surface: SurfaceSample, *, contact: float = 0.002, radius: float = 0.01
+) -> float:
+    """‖Σ nᵢ‖ / count over the hand's contact vertices: those less than ``contact`` metres
+    above the surface (or inside it) and within ``radius`` of it; nᵢ the outward normal of the
+    nearest surface point. 1.0 (one-sided) when the hand has no contact. vertices: (V, 3)."""
+    dist, height, idx = surface.nearest(vertices)
+    touching = (height < contact) & (dist < radius)
+    if not touching.any():
+        return 1.0
+    return float(np.linalg.norm(surface.normals[idx[touching]].sum(0)) / touching.sum())
+
+
+def unseen_fingertips(
+    vertices: np.ndarray,
+    surface: SurfaceSample,
+    fingertip_of_vertex: np.ndarray,
+    *,
+    near: float = 0.03,
+) -> tuple[int, int]:
+    """(fingertips near the object whose nearest surface point is unseen, fingertips near the
+    object). A fingertip's position is its vertex of least signed height; it is near when
+    that height is within ``near`` metres of the surface. vertices: (V, 3);
+    fingertip_of_vertex: (V,) 0..4 for fingertip vertices, −1 elsewhere."""
+    if surface.hidden is None:
+        raise ValueError("unseen_fingertips needs a surface sample with its hidden mask")
+    _, height, idx = surface.nearest(vertices)
+    unseen = total = 0
+    for f in range(5):
+        ids = np.flatnonzero(fingertip_of_vertex == f)
+        if len(ids) == 0:
+            continue
+        best = ids[np.argmin(height[ids])]
+        if abs(height[best]) < near:
+            total += 1
+            unseen += int(surface.hidden[idx[best]])
+    return unseen, total

@@ -1,0 +1,70 @@
+"""Contact geometry of grasps against a known surface (``s2hgrasp.evaluation.holding``):
+analytic spheres, with the balance and the unseen-side counts known in closed form."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from s2hgrasp.evaluation.holding import SurfaceSample, contact_balance, unseen_fingertips
+
+R = 0.04
+
+
+def _sphere(n: int = 4000, *, seed: int = 0) -> SurfaceSample:
+    rng = np.random.default_rng(seed)
+    d = rng.normal(size=(n, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    return SurfaceSample(R * d, d, hidden=d[:, 2] > 0)  # the camera sees z < 0
+
+
+def _on_sphere(directions: np.ndarray, lift: float) -> np.ndarray:
+    d = directions / np.linalg.norm(directions, axis=1, keepdims=True)
+    return (R + lift) * d
+
+
+def test_contacts_all_round_balance_and_contacts_on_one_side_do_not():
+    s = _sphere()
+    around = _on_sphere(np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0]], float), 0.0005)
+    assert contact_balance(around, s) < 0.05
+    one_side = _on_sphere(np.array([[1, 0.05, 0], [1, -0.05, 0], [1, 0, 0.05]], float), 0.0005)
+    assert contact_balance(one_side, s) > 0.95
+    # Two opposite contacts and one at 90°: |(1, 0, 0)| / 3.
+    three = _on_sphere(np.array([[0, 1, 0], [0, -1, 0], [1, 0, 0]], float), 0.0)
+    assert contact_balance(three, s) == pytest.approx(1 / 3, abs=0.03)
+
+
+def test_vertices_off_the_surface_are_not_contacts():
+    s = _sphere()
+    far = _on_sphere(np.array([[1, 0, 0], [-1, 0, 0]], float), 0.005)  # 5 mm above
+    assert contact_balance(far, s) == 1.0  # no contact: one-sided by definition
+    # One vertex inside, one touching, one hovering 5 mm: the hovering one does not count.
+    mixed = np.concatenate(
+        [
+            _on_sphere(np.array([[0, 0, 1.0]]), -0.003),
+            _on_sphere(np.array([[0, 0, -1.0]]), 0.001),
+            _on_sphere(np.array([[1.0, 0, 0]]), 0.005),
+        ]
+    )
+    assert contact_balance(mixed, s) < 0.05
+
+
+def test_unseen_fingertips_counts_the_tips_near_the_hidden_side():
+    s = _sphere()
+    # Five fingertips of two vertices each: three near the hidden side (z > 0), one near the
+    # seen side, one 5 cm away (not near).
+    dirs = np.array([[0.3, 0, 1], [0, 0.3, 1], [-0.3, 0, 1], [0, 0, -1], [1, 0, 0]], dtype=float)
+    lifts = [0.001, 0.002, 0.0, 0.001, 0.05]
+    tips = [_on_sphere(dirs[i : i + 1].repeat(2, 0), lifts[i]) for i in range(5)]
+    vertices = np.concatenate([*tips, np.zeros((3, 3))])  # and three palm vertices
+    labels = np.array([0, 0, 1, 1, 2, 2, 3, 3, 4, 4, -1, -1, -1])
+    assert unseen_fingertips(vertices, s, labels) == (3, 4)
+    with pytest.raises(ValueError, match="hidden"):
+        unseen_fingertips(vertices, SurfaceSample(s.points, s.normals), labels)
+
+
+def test_surface_sample_rejects_bad_shapes():
+    with pytest.raises(ValueError, match="points and normals"):
+        SurfaceSample(np.zeros((4, 3)), np.zeros((4, 2)))
+    with pytest.raises(ValueError, match="at least one"):
+        SurfaceSample(np.zeros((0, 3)), np.zeros((0, 3)))
