@@ -28,6 +28,13 @@ observed ∪ mirrored (completion centroid as centre) 0.35 cm, 2.86 cm³, 74%, 5
 mirrored about :func:`view_centre` 0.36 cm, 3.14 cm³, 57%, 4.85 cm (unguided: 1.58 cm,
 10.08 cm³, 55%, 0.99 cm: deep hands wedge the object, and refined ones that only touch it do
 not hold it in the simulation).
+
+:func:`silhouette_centre` is the other estimate from the observed points: on the 200 View-test
+scenes of ``data/built/medium_cams`` it lies 1.3 cm from the true centre of mass on average,
+where :func:`view_centre` lies 3.8 cm behind it (a camera above the object sees its top or inside,
+which the cylinder rule counts as front). Yet refined hands held worse with it (README, "Why
+refined hands do not hold"): a back that close to the front confuses the nearest-point inside
+test, so ``view_centre`` stays the default.
 """
 
 from __future__ import annotations
