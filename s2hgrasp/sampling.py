@@ -475,22 +475,20 @@ def _draw(
         res = refine(H, problem=problem, config=g, normalizer=normalizer)
         H, nonfinite, after, steps_run = res.hand, res.nonfinite, res.energy_after, res.steps
         before = res.energy_before
+    # Closing and the table lift move hands after refinement: their energy is scored once,
+    # after both.
+    drawn = H
     if mode == "refined" and g.close_press is not None:
         from s2hgrasp.guidance.guided import close_fingers
 
-        closed = close_fingers(H, problem=problem, press=g.close_press, max_bend=g.close_max_bend)
-        if not torch.equal(closed, H):
-            H = closed
-            with torch.no_grad():
-                after = problem_energy(H, problem=problem)
+        H = close_fingers(H, problem=problem, press=g.close_press, max_bend=g.close_max_bend)
     if g.table_clearance is not None:
         from s2hgrasp.guidance.guided import lift_above_table
 
-        lifted = lift_above_table(H, problem=problem, clearance=g.table_clearance)
-        if not torch.equal(lifted, H):
-            H = lifted
-            with torch.no_grad():
-                after = problem_energy(H, problem=problem)
+        H = lift_above_table(H, problem=problem, clearance=g.table_clearance)
+    if not torch.equal(H, drawn):
+        with torch.no_grad():
+            after = problem_energy(H, problem=problem)
     from s2hgrasp.guidance.guided import problem_distance
 
     distance = problem_distance(H.detach(), problem=problem)

@@ -48,6 +48,8 @@ from s2hgrasp.guidance.config import GuidanceConfig
 from s2hgrasp.guidance.energy import (
     EnergyWeights,
     ObjectSurface,
+    _nearest,
+    _penetration,
     grasp_energy,
     object_surface,
     pull_vertex_ids,
@@ -402,11 +404,7 @@ def refine(
         moved = (best != u0).any(-1)
         out = torch.where(moved[..., None], normalizer.denormalize(best), H)
         if config.clamp_joint_limits:
-            pose = out[..., HAND_POSE].reshape(B * K, 45)
-            limits = problem.hand.joint_limits
-            clamped = limits.clamp(pose.to(limits.lower.dtype)).to(out.dtype).view(B, K, 45)
-            out = torch.cat([out[..., : HAND_POSE.start], clamped, out[..., HAND_POSE.stop :]], -1)
-            out = torch.where(moved[..., None], out, H)
+            out = torch.where(moved[..., None], _clamp_pose(out, problem.hand.joint_limits), H)
         after = problem_energy(out, problem=problem)
         bad = ~torch.isfinite(out).all(-1) | ~torch.isfinite(after)
         if bool(bad.any()):
@@ -425,6 +423,14 @@ def refine(
         energy_after=after,
         steps=config.refine_steps,
     )
+
+
+def _clamp_pose(H: Tensor, limits: Any) -> Tensor:
+    """(B, K, 61) hands with their hand pose clamped to the joint limits (the rest unchanged)."""
+    B, K, _ = H.shape
+    pose = H[..., HAND_POSE].reshape(B * K, 45).to(limits.lower.dtype)
+    clamped = limits.clamp(pose).to(H.dtype).view(B, K, 45)
+    return torch.cat([H[..., : HAND_POSE.start], clamped, H[..., HAND_POSE.stop :]], -1)
 
 
 def lift_above_table(H: Tensor, *, problem: GuidanceProblem, clearance: float) -> Tensor:
@@ -489,8 +495,6 @@ def close_fingers(
             f"close_fingers needs press >= 0, max_bend > 0, steps >= 2; got {press}, "
             f"{max_bend}, {steps}"
         )
-    from s2hgrasp.guidance.energy import _nearest, _penetration
-
     B, K, _ = H.shape
     hand = problem.hand
     dtype = getattr(hand, "dtype", H.dtype)
@@ -525,11 +529,9 @@ def close_fingers(
         member = digit[None, :] == torch.arange(5, device=H.device)[:, None]  # (5, V)
         deepest = (depth[..., None, :] * member).amax(-1)
         reached = deepest >= press  # (B, T, K, 5)
-        first = torch.where(
-            reached.any(1),
-            reached.to(torch.int64).argmax(1),
-            torch.zeros_like(reached[:, 0], dtype=torch.int64),
-        )  # (B, K, 5); 0: already there, or never
+        # The first grid angle that reaches (argmax returns the first maximum): (B, K, 5);
+        # 0 when the digit is already there, or never gets there.
+        first = reached.to(torch.int64).argmax(1)
         lo = (first - 1).clamp_min(0)
         d_hi = deepest.gather(1, first[:, None]).squeeze(1)
         d_lo = deepest.gather(1, lo[:, None]).squeeze(1)
@@ -538,9 +540,12 @@ def close_fingers(
         t = torch.where(problem.active[:, None, None], t, torch.zeros_like(t))  # (B, K, 5)
         per_joint = t.repeat_interleave(3, dim=-1)  # (B, K, 15), digit-major as _DIGIT_JOINTS
         delta = (per_joint[..., None] * one_bend).reshape(B, K, 45)
-        pose = H[..., HAND_POSE] + delta.to(H.dtype)
-        clamped = limits.clamp(pose.reshape(B * K, 45).to(limits.lower.dtype)).view(B, K, 45)
-        closed = torch.cat(
-            [H[..., : HAND_POSE.start], clamped.to(H.dtype), H[..., HAND_POSE.stop :]], -1
+        bent = torch.cat(
+            [
+                H[..., : HAND_POSE.start],
+                H[..., HAND_POSE] + delta.to(H.dtype),
+                H[..., HAND_POSE.stop :],
+            ],
+            -1,
         )
-        return torch.where((t > 0).any(-1, keepdim=True), closed, H)
+        return torch.where((t > 0).any(-1, keepdim=True), _clamp_pose(bent, limits), H)
