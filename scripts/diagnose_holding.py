@@ -11,6 +11,10 @@ EVAL_DIR is an ``scripts/eval.py`` output folder of a dataset split (its ``grasp
   ``contact_balance``) with the true normals, and with the normals of guidance's own estimate
   (observed points ∪ mirror, ``s2hgrasp.guidance``): its correlation with the simulation
   displacement, and the share of hands that keep the object within 2 cm per balance band;
+- the share of hands that touch the object where its surface faces down, so that gravity
+  presses it onto the hand (``supports_from_below``), of hands whose thumb touches it from the
+  side opposite to the other digits and the palm (``thumb_opposes``), and of hands within 6 mm of
+  the table, with the share of each kind that keeps the object within 2 cm;
 - with ``--raw`` and ``--refined`` (two methods drawn for the same scenes): how far refinement
   moved the wrist toward the camera and sideways;
 - over the scenes: how far the mirror's centre (``view_centre``) and the silhouette centre lie
@@ -72,7 +76,13 @@ def main(argv: list[str] | None = None) -> int:
     import trimesh
     from scipy.spatial import cKDTree
 
-    from s2hgrasp.evaluation.holding import SurfaceSample, contact_balance, unseen_fingertips
+    from s2hgrasp.evaluation.holding import (
+        SurfaceSample,
+        contact_balance,
+        supports_from_below,
+        thumb_opposes,
+        unseen_fingertips,
+    )
     from s2hgrasp.evaluation.scenes import DatasetScenes
     from s2hgrasp.guidance.config import GuidanceConfig
     from s2hgrasp.guidance.guided import guidance_problem
@@ -94,6 +104,9 @@ def main(argv: list[str] | None = None) -> int:
     )
     hand = load_hand(ss.hand_model)
     tips = fingertip_labels(zones=hand.contact_zones, num_vertices=hand.num_vertices)
+    sides = np.full(hand.num_vertices, -1, dtype=np.int64)  # 1 thumb, 0 other digits and palm
+    for zone, ids in hand.contact_zones.items():
+        sides[np.asarray(ids.cpu() if hasattr(ids, "cpu") else ids)] = int(zone.startswith("thumb"))
     guidance = GuidanceConfig()
     cache: dict[int, tuple] = {}
     mirror_rows = []
@@ -134,13 +147,15 @@ def main(argv: list[str] | None = None) -> int:
         except ValueError:  # a camera straight above: no mirror
             pass
         centre = obs.mean(0)
-        cache[i] = (true, est, -centre / np.linalg.norm(centre))
+        n_up = np.asarray(s.table_plane[:3], dtype=np.float64)
+        table = (n_up / np.linalg.norm(n_up), float(s.table_plane[3]) / np.linalg.norm(n_up))
+        cache[i] = (true, est, -centre / np.linalg.norm(centre), table)
         return cache[i]
 
     per: dict[str, list] = {}
     hands = {}
     for r in rows:
-        true, est, ray = scene_data(int(r["scene"]))
+        true, est, ray, (up, offset) = scene_data(int(r["scene"]))
         H = np.array([float(r[f"hand_{k:02d}"]) for k in range(61)], dtype=np.float32)
         with torch.no_grad():
             v = hand.forward_vector(torch.from_numpy(H)[None]).vertices[0].double().numpy()
@@ -152,6 +167,9 @@ def main(argv: list[str] | None = None) -> int:
                 contact_balance(v, est),
                 unseen,
                 near,
+                supports_from_below(v, true, up),
+                thumb_opposes(v, true, sides),
+                float((v @ up + offset).min()) < 0.006,
             )
         )
         hands[(r["method"], r["scene"], r["grasp"])] = (H, ray)
@@ -174,6 +192,16 @@ def main(argv: list[str] | None = None) -> int:
             f"{name[:48]:48s} {disp.mean():7.2f} {share:13.1f} {_corr(bt, disp):9.2f} "
             f"{_corr(be, disp):8.2f}  {' / '.join(bands)}"
         )
+        kinds = []
+        for j, label in (
+            (5, "support from below"),
+            (6, "thumb opposed"),
+            (7, "within 6 mm of the table"),
+        ):
+            k = a[:, j] > 0
+            held = [f"{100 * np.mean(disp[m] < 2):.0f}%" if m.any() else "–" for m in (k, ~k)]
+            kinds.append(f"{label} {100 * k.mean():.1f}% (held < 2 cm {held[0]}, others {held[1]})")
+        print(f"{'':48s} " + "; ".join(kinds))
     if args.raw:
         toward, side = [], []
         for (name, scene, grasp), (H, ray) in hands.items():

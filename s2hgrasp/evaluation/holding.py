@@ -9,6 +9,11 @@ reads the true meshes, so it is for understanding results, never for a generator
   it from opposite sides, so a low balance is what holding needs.
 - :func:`unseen_fingertips`: for each fingertip near the object, whether the nearest surface
   point is one the camera did not see.
+- :func:`supports_from_below`: whether a contact lies where the surface faces down, so that
+  gravity presses the object onto the hand (a hand fixed in space holds that way without
+  pressing in).
+- :func:`thumb_opposes`: whether the thumb's contacts face the other digits' and the palm's
+  from the opposite side of the object (a pinch, the other way to hold without support).
 """
 
 from __future__ import annotations
@@ -16,7 +21,13 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
-__all__ = ["SurfaceSample", "contact_balance", "unseen_fingertips"]
+__all__ = [
+    "SurfaceSample",
+    "contact_balance",
+    "supports_from_below",
+    "thumb_opposes",
+    "unseen_fingertips",
+]
 
 
 class SurfaceSample:
@@ -49,14 +60,22 @@ class SurfaceSample:
         return dist, height, idx
 
 
+def _contacts(
+    vertices: np.ndarray, surface: SurfaceSample, contact: float, radius: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """(touching (V,) bool, nearest index (V,)): vertices less than ``contact`` metres above
+    the surface (or inside it) and within ``radius`` of it."""
+    dist, height, idx = surface.nearest(vertices)
+    return (height < contact) & (dist < radius), idx
+
+
 def contact_balance(
     vertices: np.ndarray, surface: SurfaceSample, *, contact: float = 0.002, radius: float = 0.01
 ) -> float:
     """‖Σ nᵢ‖ / count over the hand's contact vertices: those less than ``contact`` metres
     above the surface (or inside it) and within ``radius`` of it; nᵢ the outward normal of the
     nearest surface point. 1.0 (one-sided) when the hand has no contact. vertices: (V, 3)."""
-    dist, height, idx = surface.nearest(vertices)
-    touching = (height < contact) & (dist < radius)
+    touching, idx = _contacts(vertices, surface, contact, radius)
     if not touching.any():
         return 1.0
     return float(np.linalg.norm(surface.normals[idx[touching]].sum(0)) / touching.sum())
@@ -86,3 +105,51 @@ def unseen_fingertips(
             total += 1
             unseen += int(surface.hidden[idx[best]])
     return unseen, total
+
+
+def supports_from_below(
+    vertices: np.ndarray,
+    surface: SurfaceSample,
+    up: np.ndarray,
+    *,
+    contact: float = 0.002,
+    radius: float = 0.01,
+    facing_down: float = 0.3,
+) -> bool:
+    """Whether a contact vertex (as in :func:`contact_balance`) touches the surface where its
+    outward normal n faces down: n·up < −``facing_down`` (0.3: more than about 17° below the
+    horizontal). up: (3,) the direction opposite to gravity (the table normal)."""
+    up = np.asarray(up, dtype=np.float64)
+    up = up / np.linalg.norm(up)
+    touching, idx = _contacts(vertices, surface, contact, radius)
+    return bool((surface.normals[idx[touching]] @ up < -facing_down).any())
+
+
+def thumb_opposes(
+    vertices: np.ndarray,
+    surface: SurfaceSample,
+    zone_of_vertex: np.ndarray,
+    *,
+    contact: float = 0.002,
+    radius: float = 0.01,
+    max_cos: float = -0.3,
+) -> bool:
+    """Whether the thumb's contacts oppose the rest of the hand's: the mean outward normal of
+    the surface at the thumb's contact vertices and the mean at the other digits' and the
+    palm's make an angle whose cosine is below ``max_cos`` (−0.3: more than about 107°).
+    zone_of_vertex: (V,) int, 1 for thumb vertices, 0 for the other digits and the palm, −1
+    for vertices of neither (see ``s2hgrasp.hand.zones``). False when either side has no
+    contact."""
+    zone = np.asarray(zone_of_vertex)
+    touching, idx = _contacts(vertices, surface, contact, radius)
+    means = []
+    for side in (1, 0):
+        k = touching & (zone == side)
+        if not k.any():
+            return False
+        m = surface.normals[idx[k]].sum(0)
+        norm = np.linalg.norm(m)
+        if norm < 1e-12:  # contacts all round on one side of the split: no direction
+            return False
+        means.append(m / norm)
+    return bool(means[0] @ means[1] < max_cos)

@@ -91,12 +91,12 @@ class GuidanceConfig:
     without labels, points farther than this above the table plane are the object.
     min_object_points: fewer object points than this: that scene is not guided (a warning is
     printed). inside: the inside test of the penetration term, "winding" (the object points'
-    winding number) or "nearest" (the nearest point's normal); see
-    :func:`s2hgrasp.guidance.energy.object_surface`. completion_offset: metres the completion
-    points are moved out along their normals (the same function). table_clearance: metres or
-    None; after guidance (and refinement) every hand is lifted along the table normal until
-    all its vertices are at least this far above the table plane
-    (:func:`s2hgrasp.guidance.guided.lift_above_table`); None leaves hands where they are.
+    winding number; holds better and sinks deeper, at 2–3 times the sampling time) or "nearest"
+    (the nearest point's normal); see :func:`s2hgrasp.guidance.energy.object_surface`.
+    completion_offset: metres the completion points are moved out along their normals (the same
+    function). table_clearance: metres or None; after guidance (and refinement) every hand is
+    lifted along the table normal until all its vertices are at least this far above the table
+    plane (:func:`s2hgrasp.guidance.guided.lift_above_table`); None leaves hands where they are.
     object_estimate: what stands for the unseen back of the object beside the observed points:
     "mirror" (the observed points reflected through a vertical plane behind them, see
     ``mirror_centre``), "completion" (the model's completion points), or "both".

@@ -68,3 +68,34 @@ def test_surface_sample_rejects_bad_shapes():
         SurfaceSample(np.zeros((4, 3)), np.zeros((4, 2)))
     with pytest.raises(ValueError, match="at least one"):
         SurfaceSample(np.zeros((0, 3)), np.zeros((0, 3)))
+
+
+def test_support_from_below_needs_a_contact_where_the_surface_faces_down():
+    from s2hgrasp.evaluation.holding import supports_from_below
+
+    s = _sphere()
+    up = np.array([0.0, -1.0, 0.0])  # gravity along +y (camera-style axes)
+    below = _on_sphere(np.array([[1.0, 1.0, 0.0]]), 0.0005)  # 45° under the equator
+    assert supports_from_below(below, s, up)
+    equator = _on_sphere(np.array([[1.0, 0.0, 0.0], [-1.0, 0.0, 0.0]]), 0.0005)
+    assert not supports_from_below(equator, s, up)  # n·up = 0: a side, not support
+    above = _on_sphere(np.array([[1.0, -1.0, 0.0]]), 0.0005)
+    assert not supports_from_below(above, s, up)
+    # Under the sphere but 5 mm off its surface: no contact, no support.
+    assert not supports_from_below(_on_sphere(np.array([[1.0, 1.0, 0.0]]), 0.005), s, up)
+
+
+def test_thumb_opposes_only_from_the_far_side():
+    from s2hgrasp.evaluation.holding import thumb_opposes
+
+    s = _sphere()
+    thumb = _on_sphere(np.array([[1.0, 0.0, 0.0], [1.0, 0.05, 0.0]]), 0.0005)
+    far_side = _on_sphere(np.array([[-1.0, 0.0, 0.0], [-1.0, 0.0, 0.05]]), 0.0005)
+    beside = _on_sphere(np.array([[0.0, 0.0, 1.0], [0.05, 0.0, 1.0]]), 0.0005)  # 90° away
+    zone = np.array([1, 1, 0, 0])
+    assert thumb_opposes(np.concatenate([thumb, far_side]), s, zone)
+    assert not thumb_opposes(np.concatenate([thumb, beside]), s, zone)
+    # A thumb that touches nothing opposes nothing; vertices of neither side are ignored.
+    lifted = _on_sphere(np.array([[1.0, 0.0, 0.0], [1.0, 0.05, 0.0]]), 0.01)
+    assert not thumb_opposes(np.concatenate([lifted, far_side]), s, zone)
+    assert not thumb_opposes(np.concatenate([thumb, far_side]), s, np.array([1, 1, -1, -1]))

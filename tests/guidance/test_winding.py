@@ -109,3 +109,23 @@ def test_completion_offset_moves_only_completion_points_outward():
     torch.testing.assert_close(radius[400:], torch.full((400,), R + 0.004), atol=2e-4, rtol=0)
     with pytest.raises(ValueError, match="needs observed"):
         object_surface(pts, max_points=None, completion_offset=0.004)
+
+
+def test_winding_number_matches_a_float64_reference_for_several_scenes():
+    # Two scenes of different objects, summed point by point in float64 (the formula of the
+    # docstring, written out): the batched, chunked float32 sum agrees to float32 precision.
+    gen = torch.Generator().manual_seed(11)
+    pts = torch.stack([fibonacci_sphere(400, R), fibonacci_sphere(400, 0.7 * R) * 1.3])
+    surface = object_surface(pts + CENTRE, max_points=None, inside="winding")
+    q = CENTRE + torch.randn(2, 300, 3, generator=gen) * 0.05
+    got = winding_number(q, surface)
+    p, n, a = (t.double() for t in (surface.points, surface.normals, surface.areas))
+    want = torch.zeros(2, 300, dtype=torch.float64)
+    for i in range(p.shape[1]):
+        d = p[:, i : i + 1] - q.double()  # (2, 300, 3)
+        r2 = d.square().sum(-1).clamp_min(float("-inf"))
+        r2 = torch.maximum(r2, (a[:, i : i + 1] / math.pi).expand_as(r2))
+        want += a[:, i : i + 1] * (d * n[:, i : i + 1]).sum(-1) / (4 * math.pi * r2**1.5)
+    torch.testing.assert_close(got.double(), want, atol=2e-5, rtol=1e-4)
+    for chunk in (1, 7, 1000):
+        torch.testing.assert_close(winding_number(q, surface, chunk=chunk), got)
