@@ -23,7 +23,9 @@ DIR receives grasp_NNN.obj, grasps.json, cloud.npz, scene.png and viewer.html, a
 the end, and a .s2hgrasp-sample marker. scene.png shows the object points, the table and every
 hand from two viewpoints side by side, grasp k in colour k of a fixed palette (the viewer uses
 the same colours); grasps.json's per_cloud_diversity gives the spread of the K grasps (wrist
-spread, mean pairwise rotation, in-cloud σ², distinct grasps at 2 cm / 30°). An existing DIR
+spread, mean pairwise rotation, in-cloud σ², distinct grasps at 2 cm / 30°). When the default
+model's K grasps are near-copies (at most 2 distinct of 4 or more), a printed note names the
+second shipped model and its settings file, which draw different grasps. An existing DIR
 is replaced only with --overwrite, and only when sample.py wrote it (then only its own files
 are replaced). Bad input exits with status 2 and one line on stderr, and writes nothing.
 """
@@ -104,6 +106,25 @@ def _check_args(args: argparse.Namespace) -> None:
     check_writable_dir(args.out)
 
 
+def _copies_hint(distinct: int, grasps: int, checkpoint: str | None) -> str | None:
+    """The line that points a user of the default model to the second one when the K grasps
+    of the cloud are near-copies (at most 2 distinct of 4 or more): the default model draws
+    one grasp per cloud. None otherwise, or when the user chose a checkpoint."""
+    if checkpoint is not None or grasps < 4 or distinct > 2:
+        return None
+    import os
+    from pathlib import Path
+
+    from s2hgrasp.pretrained import EDM_CHECKPOINT
+
+    settings = Path(__file__).resolve().parents[1] / "configs" / "sample" / "edm_head.yaml"
+    return (
+        "note: the default model draws one grasp per cloud; for different grasps run the "
+        f"second model: --checkpoint {os.path.relpath(EDM_CHECKPOINT)} --config "
+        f"{os.path.relpath(settings)} (about ten times the time per grasp)"
+    )
+
+
 @main_wrapper("sample.py")
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
@@ -153,6 +174,9 @@ def main(argv: list[str] | None = None) -> int:
             f"(2 cm / 30°), wrist spread {100 * div['wrist_spread']:.1f} cm, mean pairwise "
             f"rotation {math.degrees(div['mean_pairwise_rotation']):.0f}°"
         )
+        hint = _copies_hint(div["distinct"], div["grasps"], args.checkpoint)
+        if hint is not None:
+            print(hint)
     if done.png is not None:
         print(f"picture: {done.png}")
     print(f"viewer:  {done.html}")

@@ -356,3 +356,14 @@ def test_second_model_with_its_settings_gives_different_grasps_on_the_object(tmp
     assert all(above), above
     spread = record["per_cloud_diversity"]
     assert spread["distinct"] >= 4 and spread["mean_pairwise_rotation"] > 0.35, spread  # > 20°
+
+
+def test_near_copies_of_the_default_model_point_to_the_second_model(script):
+    hint = script._copies_hint(1, 8, None)
+    assert hint is not None and "--checkpoint" in hint and "--config" in hint
+    for path in (hint.split("--checkpoint ")[1].split()[0], hint.split("--config ")[1].split()[0]):
+        assert Path(path).is_file(), path
+    assert script._copies_hint(2, 4, None) is not None
+    assert script._copies_hint(3, 8, None) is None  # different enough
+    assert script._copies_hint(1, 3, None) is None  # too few grasps to say
+    assert script._copies_hint(1, 8, "mine.pt") is None  # the user chose the model
