@@ -487,7 +487,7 @@ def winding_number(query: Tensor, surface: ObjectSurface, *, chunk: int | None =
     Returns (B, Q), no gradient. Queries are taken ``chunk`` at a time (default: as many as
     keep each (B, chunk, M) intermediate near 2¹⁷ values, which stays in a core's cache; the
     sum is the bottleneck of the winding-number inside test, and cache-sized chunks of one
-    coordinate at a time run it 4–6 times faster than whole (B, Q, M, 3) offsets).
+    coordinate at a time run it 3–6 times faster than whole (B, Q, M, 3) offsets).
     """
     _check_cloud("query", query)
     if surface.areas is None:
