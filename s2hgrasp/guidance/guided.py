@@ -540,12 +540,6 @@ def close_fingers(
         t = torch.where(problem.active[:, None, None], t, torch.zeros_like(t))  # (B, K, 5)
         per_joint = t.repeat_interleave(3, dim=-1)  # (B, K, 15), digit-major as _DIGIT_JOINTS
         delta = (per_joint[..., None] * one_bend).reshape(B, K, 45)
-        bent = torch.cat(
-            [
-                H[..., : HAND_POSE.start],
-                H[..., HAND_POSE] + delta.to(H.dtype),
-                H[..., HAND_POSE.stop :],
-            ],
-            -1,
-        )
+        bent = H.clone()
+        bent[..., HAND_POSE] += delta.to(H.dtype)
         return torch.where((t > 0).any(-1, keepdim=True), _clamp_pose(bent, limits), H)
