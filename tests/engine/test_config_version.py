@@ -121,3 +121,16 @@ def test_version_1_names_the_quick_validation_steps_val_ddim_steps():
     new = upgrade_train_config(old)
     assert new["run"] == {"val_steps": 7, "seed": 1}
     assert old["run"] == {"val_ddim_steps": 7, "seed": 1}  # the input is left as it was
+
+
+def test_medium_configs_load_and_weigh_the_penetration_loss_as_their_names_say():
+    paths = sorted(CONFIGS.glob("medium/*.yaml"))
+    assert paths
+    for path in paths:
+        cfg = load_config(TrainConfig, path)
+        assert cfg.config_version == CONFIG_VERSION, path.name
+        assert str(cfg.data.root).startswith("data/built/medium_"), (path.name, cfg.data.root)
+        want = 60.0 if "pe60" in path.stem else (20.0 if "object" in path.stem else 15.0)
+        weight = cfg.baseline.graspcvae.loss.penetration
+        weight = weight if cfg.arch == "graspcvae" else cfg.model.loss.penetration
+        assert weight == want, (path.name, weight)
