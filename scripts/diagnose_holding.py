@@ -93,7 +93,7 @@ def main(argv: list[str] | None = None) -> int:
         view_centre,
     )
     from s2hgrasp.hand import load_hand
-    from s2hgrasp.hand.zones import fingertip_labels
+    from s2hgrasp.hand.zones import fingertip_labels, zone_labels
 
     torch.set_num_threads(1)
     ss = DatasetScenes(
@@ -104,9 +104,11 @@ def main(argv: list[str] | None = None) -> int:
     )
     hand = load_hand(ss.hand_model)
     tips = fingertip_labels(zones=hand.contact_zones, num_vertices=hand.num_vertices)
-    sides = np.full(hand.num_vertices, -1, dtype=np.int64)  # 1 thumb, 0 other digits and palm
-    for zone, ids in hand.contact_zones.items():
-        sides[np.asarray(ids.cpu() if hasattr(ids, "cpu") else ids)] = int(zone.startswith("thumb"))
+    sides = zone_labels(  # 1 thumb, 0 other digits and palm
+        zones=hand.contact_zones,
+        num_vertices=hand.num_vertices,
+        label_of_zone={z: int(z.startswith("thumb")) for z in hand.contact_zones},
+    )
     guidance = GuidanceConfig()
     cache: dict[int, tuple] = {}
     mirror_rows = []

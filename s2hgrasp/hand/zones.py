@@ -83,6 +83,19 @@ FINGERTIP_ZONES: tuple[str, ...] = ("thumb_3", "index_3", "middle_3", "ring_3", 
 """The distal-phalanx zones, in the order of the five fingertip keypoints."""
 
 
+def zone_labels(
+    *, zones: dict[str, np.ndarray], num_vertices: int, label_of_zone: dict[str, int]
+) -> np.ndarray:
+    """(V,) int64: ``label_of_zone[name]`` for the vertices of each named contact zone, −1 for
+    the vertices of no named zone. zones: name -> (k,) vertex ids (``HandLayer.contact_zones``;
+    tensors or arrays); a later zone's label wins where zones share vertices."""
+    labels = np.full(int(num_vertices), -1, dtype=np.int64)
+    for name, label in label_of_zone.items():
+        ids = zones[name]
+        labels[np.asarray(ids.cpu() if hasattr(ids, "cpu") else ids)] = label
+    return labels
+
+
 def fingertip_labels(*, zones: dict[str, np.ndarray], num_vertices: int) -> np.ndarray:
     """(V,) int64: finger 0..4 (thumb, index, middle, ring, pinky) for the vertices of each
     distal-phalanx contact zone, −1 elsewhere — the ``vertex_finger`` labels that make
@@ -90,7 +103,8 @@ def fingertip_labels(*, zones: dict[str, np.ndarray], num_vertices: int) -> np.n
 
     zones: name -> (k,) vertex ids (``HandLayer.contact_zones``; tensors or arrays).
     """
-    labels = np.full(int(num_vertices), -1, dtype=np.int64)
-    for i, name in enumerate(FINGERTIP_ZONES):
-        labels[np.asarray(zones[name].cpu() if hasattr(zones[name], "cpu") else zones[name])] = i
-    return labels
+    return zone_labels(
+        zones=zones,
+        num_vertices=num_vertices,
+        label_of_zone={name: i for i, name in enumerate(FINGERTIP_ZONES)},
+    )
