@@ -121,7 +121,7 @@ def _copies_hint(distinct: int, grasps: int, checkpoint: str | None) -> str | No
     return (
         "note: the default model draws one grasp per cloud; for different grasps run the "
         f"second model: --checkpoint {os.path.relpath(EDM_CHECKPOINT)} --config "
-        f"{os.path.relpath(settings)} (about ten times the time per grasp)"
+        f"{os.path.relpath(settings)} (8 to 20 times the time per grasp)"
     )
 
 

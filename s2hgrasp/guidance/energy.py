@@ -475,6 +475,9 @@ def point_areas(points: Tensor, *, k: int = 8) -> Tensor:
         return torch.pi * d2 / k
 
 
+_WINDING_CHUNK_VALUES = 1 << 17  # values per (B, chunk, M) intermediate of winding_number
+
+
 def winding_number(query: Tensor, surface: ObjectSurface, *, chunk: int | None = None) -> Tensor:
     """Generalized winding number of an oriented point set at each query (Barill et al.,
     "Fast winding numbers for soups and clouds", SIGGRAPH 2018), by direct summation:
@@ -514,9 +517,6 @@ def winding_number(query: Tensor, surface: ObjectSurface, *, chunk: int | None =
             r2 = torch.maximum(d[0].square() + d[1].square() + d[2].square(), floor2)
             out.append((weight * dot / (r2 * r2.sqrt())).sum(-1))
     return torch.cat(out, dim=1).to(query.dtype)
-
-
-_WINDING_CHUNK_VALUES = 1 << 17
 
 
 @dataclasses.dataclass(frozen=True)

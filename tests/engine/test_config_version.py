@@ -2,6 +2,7 @@
 load with the same effective weight, through every path that reads a saved config."""
 
 import dataclasses
+import re
 from pathlib import Path
 
 import pytest
@@ -123,7 +124,7 @@ def test_version_1_names_the_quick_validation_steps_val_ddim_steps():
     assert old["run"] == {"val_ddim_steps": 7, "seed": 1}  # the input is left as it was
 
 
-def test_medium_configs_load_and_weigh_the_penetration_loss_as_their_names_say():
+def test_medium_configs_load_weigh_their_losses_as_their_names_say_and_train_into_their_own_runs():
     paths = sorted(CONFIGS.glob("medium/*.yaml"))
     assert paths
     for path in paths:
@@ -134,3 +135,8 @@ def test_medium_configs_load_and_weigh_the_penetration_loss_as_their_names_say()
         weight = cfg.baseline.graspcvae.loss.penetration
         weight = weight if cfg.arch == "graspcvae" else cfg.model.loss.penetration
         assert weight == want, (path.name, weight)
+        if "cmap" in path.stem:
+            assert cfg.model.loss.cmap == float(re.search(r"cmap(\d+)", path.stem)[1]), path.name
+    # Each trains into its own run folder: none resumes from or overwrites another's checkpoints.
+    names = [load_config(TrainConfig, path).run.name for path in paths]
+    assert len(set(names)) == len(names), sorted(names)
