@@ -131,7 +131,8 @@ def test_medium_configs_load_weigh_their_losses_as_their_names_say_and_train_int
         cfg = load_config(TrainConfig, path)
         assert cfg.config_version == CONFIG_VERSION, path.name
         assert str(cfg.data.root).startswith("data/built/medium_"), (path.name, cfg.data.root)
-        want = 60.0 if "pe60" in path.stem else (20.0 if "object" in path.stem else 15.0)
+        named = re.search(r"_pe(\d+)", path.stem)
+        want = float(named[1]) if named else (20.0 if "object" in path.stem else 15.0)
         weight = cfg.baseline.graspcvae.loss.penetration
         weight = weight if cfg.arch == "graspcvae" else cfg.model.loss.penetration
         assert weight == want, (path.name, weight)
