@@ -59,6 +59,7 @@ CASES = [
     ("run_benchmark", ["--split", "view", "--out", "/proc/b"], 2, "cannot write in /proc"),
     ("plot_training", ["{tmp}/no_run"], 2, "does not exist"),
     ("plot_tradeoff", ["{tmp}/no_eval", "--out", "{tmp}/t.png"], 2, "does not exist"),
+    ("compare_methods", ["{tmp}/no_eval:A", "{tmp}/no_eval:B"], 2, "does not exist"),
     ("score", ["/nonexistent.obj", "/nonexistent.obj"], 2, "file not found"),
     ("score", ["{ply}", "{ply}", "--plane", "0,0,1"], 2, "--plane needs 4"),
     ("render_hand", ["--size", "8"], 2, "--size must be"),
