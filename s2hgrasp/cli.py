@@ -23,6 +23,7 @@ from typing import NoReturn
 __all__ = [
     "CLIError",
     "check_config_file",
+    "check_eval_csv",
     "check_input_file",
     "check_writable_dir",
     "error_line",
@@ -88,6 +89,13 @@ def check_input_file(path: str | Path, *, what: str = "input") -> Path:
     if not os.access(p, os.R_OK):
         fail(f"{what} {p} is not readable")
     return p
+
+
+def check_eval_csv(path: str | Path) -> Path:
+    """The per-grasp ``grasps.csv`` that ``path`` names: an ``eval.py`` output folder (its
+    ``grasps.csv``) or the CSV itself; a :class:`CLIError` when it is not a readable file."""
+    p = Path(path)
+    return check_input_file(p / "grasps.csv" if p.is_dir() else p, what="grasps.csv")
 
 
 def check_writable_dir(path: str | Path, *, what: str = "--out") -> Path:

@@ -14,10 +14,11 @@ one to read on a split of unseen objects). Bad input exits with status 2 and one
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from pathlib import Path
 
-from s2hgrasp.cli import check_input_file, fail, main_wrapper
+from s2hgrasp.cli import check_eval_csv, fail, main_wrapper
 
 METRICS = ("penetration_depth_cm", "penetration_volume_cm3", "displacement_cm")
 
@@ -26,8 +27,7 @@ def _side(text: str) -> tuple[Path, str]:
     path, sep, method = text.rpartition(":")
     if not sep or not path or not method:
         fail(f"{text!r}: expected DIR:METHOD")
-    p = Path(path)
-    return (p / "grasps.csv" if p.is_dir() else p), method
+    return check_eval_csv(path), method
 
 
 @main_wrapper("compare_methods.py")
@@ -42,8 +42,6 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
     sides = [_side(args.a), _side(args.b)]
-    for path, _ in sides:
-        check_input_file(path, what="grasps.csv")
     if args.samples < 100:
         fail(f"--samples must be >= 100, got {args.samples}")
     metrics = args.metric or list(METRICS)
@@ -52,7 +50,7 @@ def main(argv: list[str] | None = None) -> int:
     from s2hgrasp.evaluation.records import read_records_csv
     from s2hgrasp.metrics import GraspMetrics
 
-    known = set(GraspMetrics.__dataclass_fields__)
+    known = {f.name for f in dataclasses.fields(GraspMetrics)}
     unknown = [m for m in metrics if m not in known]
     if unknown:
         fail(f"--metric: unknown {', '.join(unknown)} (one of {', '.join(sorted(known))})")
@@ -65,7 +63,7 @@ def main(argv: list[str] | None = None) -> int:
     keys = sorted(set(by_key[0]) & set(by_key[1]))
     if not keys:
         fail("the two sides share no scene")
-    objects = sorted({k[0] for k in keys})
+    objects = {o: i for i, o in enumerate(sorted({k[0] for k in keys}))}
     rng = np.random.default_rng(args.seed)
     print(f"{len(keys)} paired scenes of {len(objects)} objects; A − B, 95% bootstrap intervals")
     for metric in metrics:
@@ -78,7 +76,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{metric}: not computed on both sides")
             continue
         d = np.array([float(a) - float(b) for a, b, _ in pairs])
-        obj = np.array([objects.index(o) for _, _, o in pairs])
+        obj = np.array([objects[o] for _, _, o in pairs])
         scene_means = d[rng.integers(0, len(d), (args.samples, len(d)))].mean(axis=1)
         sums = np.bincount(obj, weights=d, minlength=len(objects))
         counts = np.bincount(obj, minlength=len(objects)).astype(float)

@@ -18,12 +18,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from s2hgrasp.cli import check_input_file, check_writable_dir, fail, main_wrapper
-
-
-def _csv_path(arg: str) -> Path:
-    path = Path(arg)
-    return path / "grasps.csv" if path.is_dir() else path
+from s2hgrasp.cli import check_eval_csv, check_writable_dir, fail, main_wrapper
 
 
 @main_wrapper("plot_tradeoff.py")
@@ -36,9 +31,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--title", default="Penetration volume vs. simulation displacement")
     args = parser.parse_args(argv)
-    paths = [_csv_path(a) for a in args.evals]
-    for path in paths:
-        check_input_file(path, what="grasps.csv")
+    paths = [check_eval_csv(a) for a in args.evals]
     out = Path(args.out)
     check_writable_dir(out.parent, what="--out")
 
