@@ -1,7 +1,8 @@
 # Medium CPU benchmark, View split: Ours at the small_cpu sizes on `medium`
 # (configs/data/medium.yaml: 24 categories x 10 objects), trained on every table-clear grasp of
 # each scene (a fresh draw per epoch), a warm-up + cosine learning rate sized in steps, and a
-# validation every 500 steps for the curve in the README. The shipped model.
+# validation every 500 steps for the curve in the README. The base of the other medium View
+# configs (the default model in s2hgrasp/pretrained/ is the small benchmark's).
 #   python scripts/train.py --config configs/medium/s2hgrasp_view.yaml
 _base_: ../small_cpu.yaml
 data:

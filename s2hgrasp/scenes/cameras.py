@@ -26,7 +26,14 @@ import math
 
 import numpy as np
 
-__all__ = ["CameraIntrinsics", "CameraRig", "camera_rings", "look_at", "random_cameras"]
+__all__ = [
+    "CameraIntrinsics",
+    "CameraRig",
+    "camera_rings",
+    "look_at",
+    "random_cameras",
+    "viewpoint",
+]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -192,3 +199,26 @@ def random_cameras(
         ring=ring,
         heights=eyes[:, 2].copy(),
     )
+
+
+def viewpoint(*, object_points: np.ndarray, table_plane: np.ndarray) -> tuple[float, float]:
+    """Where the camera of one view stands: its distance (m) from the centroid of the observed
+    object points and its elevation (degrees) above the table plane, seen from that centroid.
+
+    object_points: (M, 3) camera frame (the camera at the origin), M ≥ 1. table_plane: (4,)
+    n·x + d = 0 in the camera frame with n up (need not be unit). A camera below the table
+    plane has a negative elevation.
+    """
+    pts = np.asarray(object_points, dtype=np.float64).reshape(-1, 3)
+    if len(pts) == 0 or not np.isfinite(pts).all():
+        raise ValueError("viewpoint needs at least one finite object point")
+    normal = np.asarray(table_plane, dtype=np.float64)[:3]
+    norm = float(np.linalg.norm(normal))
+    if not np.isfinite(norm) or norm == 0.0:
+        raise ValueError(f"table_plane has no normal: {table_plane}")
+    centre = pts.mean(axis=0)
+    distance = float(np.linalg.norm(centre))
+    if distance == 0.0:
+        raise ValueError("the object points' centroid is at the camera")
+    sine = float(np.dot(normal / norm, -centre) / distance)
+    return distance, math.degrees(math.asin(min(1.0, max(-1.0, sine))))

@@ -1,7 +1,9 @@
 """The penetration-volume vs displacement trade-off plot (the S2HGrasp paper's Fig. 4).
 
 Each method is one large marker at (mean penetration volume in cm³, mean simulation
-displacement in cm); its per-category means are small markers of the same colour. A grasp
+displacement in cm), numbered beside it and named in the legend by that number (full names
+beside the markers overlap when two methods lie close); its per-category means are small
+markers of the same colour. A grasp
 that is both stable and clean lies near the origin, which is how the paper reads the figure.
 Rendered with matplotlib's Agg backend (no display) and written atomically.
 """
@@ -57,8 +59,24 @@ def plot_tradeoff(
             if cat:
                 xs, ys = zip(*cat, strict=True)
                 ax.scatter(xs, ys, s=14, color=colour, alpha=0.35, linewidths=0)
-        ax.scatter([vol], [disp], s=90, color=colour, edgecolors="black", label=method, zorder=3)
-        ax.annotate(method, (vol, disp), textcoords="offset points", xytext=(6, 6), fontsize=9)
+        number = str(i + 1)
+        ax.scatter(
+            [vol],
+            [disp],
+            s=90,
+            color=colour,
+            edgecolors="black",
+            label=f"{number}  {method}",
+            zorder=3,
+        )
+        ax.annotate(
+            number,
+            (vol, disp),
+            textcoords="offset points",
+            xytext=(6, 6),
+            fontsize=9,
+            fontweight="bold",
+        )
     ax.set_xlabel("penetration volume (cm³) ↓")
     ax.set_ylabel("simulation displacement (cm) ↓")
     ax.set_xlim(left=0)

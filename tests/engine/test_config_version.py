@@ -47,11 +47,21 @@ def test_penetration_loss_is_in_square_centimetres():
 
 
 def test_shipped_configs_state_the_papers_weights_in_version_2():
+    """Every config states the paper's λ_pe (15, or 20 for GC), but one whose name says
+    ``_peNN`` for its model: that one states NN for it."""
     for path in [*CONFIGS.glob("*.yaml"), *CONFIGS.glob("small/*.yaml")]:
         cfg = load_config(TrainConfig, path)
         assert cfg.config_version == CONFIG_VERSION, path.name
-        weights = (cfg.model.loss.penetration, cfg.baseline.graspcvae.loss.penetration)
-        assert set(weights) <= {15.0, 20.0}, (path.name, weights)
+        model, gc = cfg.model.loss.penetration, cfg.baseline.graspcvae.loss.penetration
+        named = re.search(r"_pe(\d+)", path.stem)
+        if named:
+            assert model == float(named[1]), (path.name, model)
+            assert gc in {15.0, 20.0}, (path.name, gc)
+        else:
+            assert {model, gc} <= {15.0, 20.0}, (path.name, (model, gc))
+    # Each small config trains into its own run folder.
+    names = [load_config(TrainConfig, path).run.name for path in CONFIGS.glob("small/*.yaml")]
+    assert len(set(names)) == len(names), sorted(names)
 
 
 @pytest.mark.parametrize(

@@ -188,6 +188,49 @@ def test_every_output_is_written(full_run):
         assert m.contact is not None and m.table_penetration_cm is not None
 
 
+def test_camera_bins_follow_each_views_camera_placed_from_its_extrinsic(full_run, tiny_root):
+    _, out, scenes = full_run
+    done = subprocess.run(
+        [sys.executable, str(REPO / "scripts" / "diagnose_cameras.py"), str(out), "--method",
+         "ours", "--bins", "2"],
+        capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    lines = done.stdout.splitlines()
+    assert "## ours (4 scenes)" in lines and not any(line.startswith("## gc") for line in lines)
+    # The camera of each view from the dataset's world → camera extrinsic (world z up, the table
+    # at z = 0), not from the camera-frame cloud the script reads.
+    data = S2HGDataset(root=tiny_root, split=None)
+    distance, elevation = [], []
+    for i in range(len(scenes)):
+        sample = data[scenes.scene(i).sample_index]
+        E = sample.extrinsic.double().numpy()
+        eye = -E[:3, :3].T @ E[:3, 3]
+        obj = sample.points[sample.point_labels == 1].double().numpy()
+        centre = ((obj - E[:3, 3]) @ E[:3, :3]).mean(axis=0)
+        distance.append(np.linalg.norm(eye - centre))
+        elevation.append(np.degrees(np.arcsin((eye[2] - centre[2]) / distance[-1])))
+    for label, values, fmt in (("camera distance (m)", distance, "{:.2f}"),
+                               ("elevation (°)", elevation, "{:.0f}")):  # fmt: skip
+        start = next(k for k, line in enumerate(lines) if line.startswith(f"| {label} "))
+        rows = [line.split("|")[1:3] for line in lines[start + 2 : start + 4]]
+        halves = np.array_split(np.sort(values), 2)
+        expect = [[f"{fmt.format(h.min())}–{fmt.format(h.max())}", str(len(h))] for h in halves]
+        assert [[c.strip() for c in row] for row in rows] == expect, label
+    assert sum(line.startswith("correlation with ") for line in lines) == 2
+
+
+def test_camera_bins_reject_a_folder_that_is_not_an_evaluation(tmp_path):
+    (tmp_path / "grasps.csv").write_text("method,scene\n")
+    (tmp_path / "summary.json").write_text("{}")
+    done = subprocess.run(
+        [sys.executable, str(REPO / "scripts" / "diagnose_cameras.py"), str(tmp_path)],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert done.returncode == 2 and len(done.stderr.strip().splitlines()) == 1, done.stderr
+    assert "not an eval.py summary" in done.stderr
+
+
 def test_table_has_every_row_and_column(full_run):
     _, out, _ = full_run
     lines = (out / "table.md").read_text().splitlines()

@@ -80,6 +80,8 @@ CASES = [
     ("score_example", ["--cameras", "example,nowhere"], 2, "unknown nowhere"),
     ("diagnose_holding", ["/nonexistent_eval"], 2, "does not exist"),
     ("diagnose_holding", ["{tmp}", "--raw", "A"], 2, "does not exist"),
+    ("diagnose_cameras", ["/nonexistent_eval"], 2, "does not exist"),
+    ("diagnose_cameras", ["{tmp}/no_eval/grasps.csv", "--bins", "0"], 2, "does not exist"),
     (
         "import_grasps",
         ["--annotations", "/nonexistent.json", "--objects", "procedural:box:0", "--out", "x"],

@@ -1,11 +1,18 @@
-"""Camera rings and random cameras: counts, spacing, look-at geometry and the pinhole model."""
+"""Camera rings and random cameras: counts, spacing, look-at geometry and the pinhole model;
+the viewpoint of a view recovered from its camera-frame cloud and table plane."""
 
 import math
 
 import numpy as np
 import pytest
 
-from s2hgrasp.scenes.cameras import CameraIntrinsics, camera_rings, look_at, random_cameras
+from s2hgrasp.scenes.cameras import (
+    CameraIntrinsics,
+    camera_rings,
+    look_at,
+    random_cameras,
+    viewpoint,
+)
 
 
 def test_rings_default_heights_counts_and_spacing():
@@ -112,3 +119,43 @@ def test_random_cameras_follow_the_seed():
 def test_random_cameras_reject_impossible_ranges(kw):
     with pytest.raises(ValueError):
         _random_rig(**kw)
+
+
+def _to_camera(E, points_world, plane_world):
+    R, t = E[:3, :3], E[:3, 3]
+    normal = R @ plane_world[:3]
+    return points_world @ R.T + t, np.append(normal, plane_world[3] - normal @ t)
+
+
+def test_viewpoint_recovers_each_random_cameras_distance_and_elevation():
+    target = np.array([0.02, -0.01, 0.06])
+    rig = random_cameras(
+        target=target, rings=3, per_ring=4, distance_range=(0.35, 1.1),
+        elevation_range_deg=(10.0, 75.0), rng=np.random.default_rng(3),
+    )  # fmt: skip
+    # Points symmetric about the target (centroid = target); the table z = 0, its plane scaled.
+    corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)]) * 0.03
+    for E, eye in zip(rig.extrinsics, rig.positions, strict=True):
+        pts, plane = _to_camera(E, target + corners, np.array([0.0, 0.0, 3.0, 0.0]))
+        distance, elevation = viewpoint(object_points=pts, table_plane=plane)
+        true_distance = np.linalg.norm(eye - target)
+        assert distance == pytest.approx(true_distance, abs=1e-9)
+        assert elevation == pytest.approx(
+            math.degrees(math.asin((eye[2] - target[2]) / true_distance)), abs=1e-7
+        )
+        assert 10.0 <= elevation <= 75.0
+
+
+def test_viewpoint_of_a_camera_below_the_table_is_negative_and_bad_input_raises():
+    target = np.array([0.0, 0.0, 0.1])
+    E = look_at(eye=np.array([0.5, 0.0, -0.4]), target=target)
+    pts, plane = _to_camera(E, target[None], np.array([0.0, 0.0, 1.0, 0.0]))
+    distance, elevation = viewpoint(object_points=pts, table_plane=plane)
+    assert distance == pytest.approx(math.hypot(0.5, 0.5))
+    assert elevation == pytest.approx(-45.0)
+    with pytest.raises(ValueError, match="finite object point"):
+        viewpoint(object_points=np.zeros((0, 3)), table_plane=plane)
+    with pytest.raises(ValueError, match="finite object point"):
+        viewpoint(object_points=np.array([[np.nan, 0.0, 1.0]]), table_plane=plane)
+    with pytest.raises(ValueError, match="no normal"):
+        viewpoint(object_points=pts, table_plane=np.zeros(4))
