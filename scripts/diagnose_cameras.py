@@ -10,9 +10,9 @@ the observed object points and its elevation above the table plane. For each met
 in the CSV unless ``--method`` names some), the first grasp of each scene, as in the paper's
 tables, is scored per bin of equal scene counts, sorted by each camera quantity: penetration
 depth and volume, displacement, contact, table-clear and three-fingertip contact; then the
-correlation of depth, of displacement and of contact with each quantity. A model whose depth
-follows the camera meets views it did not train on; one whose depth is flat does not. Bad
-input exits with status 2 and one line on stderr.
+correlation of depth, of displacement and of contact with each quantity. Rows alike from bin
+to bin say that the grasps do not depend on where the camera stood. Bad input exits with
+status 2 and one line on stderr.
 """
 
 from __future__ import annotations
@@ -26,15 +26,6 @@ QUANTITIES = (
     ("distance", "camera distance (m)", "{:.2f}"),
     ("elevation", "elevation (°)", "{:.0f}"),
 )
-
-
-def _corr(x, y) -> float:
-    """Pearson correlation of two arrays; NaN when either is constant."""
-    import numpy as np
-
-    if len(x) < 2 or np.std(x) == 0 or np.std(y) == 0:
-        return float("nan")
-    return float(np.corrcoef(x, y)[0, 1])
 
 
 def _column(records, name: str):
@@ -67,7 +58,7 @@ def main(argv: list[str] | None = None) -> int:
     import numpy as np
 
     from s2hgrasp.evaluation.records import read_records_csv
-    from s2hgrasp.evaluation.report import summarize_records
+    from s2hgrasp.evaluation.report import correlation, summarize_records
     from s2hgrasp.evaluation.scenes import DatasetScenes
     from s2hgrasp.scenes.cameras import viewpoint
 
@@ -130,7 +121,7 @@ def main(argv: list[str] | None = None) -> int:
             cells = []
             for name, metric in (("depth", depth), ("displacement", disp), ("contact", touch)):
                 ok = np.isfinite(metric)
-                cells.append(f"{name} {_corr(values[ok], metric[ok]):+.2f}")
+                cells.append(f"{name} {correlation(values[ok], metric[ok]):+.2f}")
             print(f"\ncorrelation with {key}: {', '.join(cells)}")
     return 0
 

@@ -35,15 +35,6 @@ from pathlib import Path
 from s2hgrasp.cli import check_input_file, fail, main_wrapper
 
 
-def _corr(x, y) -> float:
-    """Pearson correlation of two arrays; NaN when either is constant."""
-    import numpy as np
-
-    if x.std() == 0 or y.std() == 0:
-        return float("nan")
-    return float(np.corrcoef(x, y)[0, 1])
-
-
 @main_wrapper("diagnose_holding.py")
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -83,6 +74,7 @@ def main(argv: list[str] | None = None) -> int:
         thumb_opposes,
         unseen_fingertips,
     )
+    from s2hgrasp.evaluation.report import correlation
     from s2hgrasp.evaluation.scenes import DatasetScenes
     from s2hgrasp.guidance.config import GuidanceConfig
     from s2hgrasp.guidance.guided import guidance_problem
@@ -191,8 +183,8 @@ def main(argv: list[str] | None = None) -> int:
             k = (bt >= lo) & (bt < hi)
             bands.append(f"{100 * np.mean(disp[k] < 2):.0f}% of {k.sum()}" if k.any() else "–")
         print(
-            f"{name[:48]:48s} {disp.mean():7.2f} {share:13.1f} {_corr(bt, disp):9.2f} "
-            f"{_corr(be, disp):8.2f}  {' / '.join(bands)}"
+            f"{name[:48]:48s} {disp.mean():7.2f} {share:13.1f} {correlation(bt, disp):9.2f} "
+            f"{correlation(be, disp):8.2f}  {' / '.join(bands)}"
         )
         kinds = []
         for j, label in (

@@ -61,6 +61,7 @@ __all__ = [
     "TargetCheck",
     "category_table_markdown",
     "check_targets",
+    "correlation",
     "render_cases",
     "summarize_all",
     "summarize_by_category",
@@ -69,6 +70,19 @@ __all__ = [
     "targets_markdown",
     "write_report",
 ]
+
+
+def correlation(x: np.ndarray, y: np.ndarray) -> float:
+    """Pearson correlation of two equal-length arrays; NaN when there are fewer than two values
+    or either array is constant (the diagnosis scripts' per-hand and per-scene correlations)."""
+    x, y = np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64)
+    if x.shape != y.shape or x.ndim != 1:
+        raise ValueError(
+            f"correlation needs two 1-D arrays of one length, got {x.shape}, {y.shape}"
+        )
+    if len(x) < 2 or x.std() == 0 or y.std() == 0:
+        return float("nan")
+    return float(np.corrcoef(x, y)[0, 1])
 
 
 @dataclasses.dataclass

@@ -3,8 +3,8 @@
 Each method is one large marker at (mean penetration volume in cm³, mean simulation
 displacement in cm), numbered beside it and named in the legend by that number (full names
 beside the markers overlap when two methods lie close); its per-category means are small
-markers of the same colour. A grasp
-that is both stable and clean lies near the origin, which is how the paper reads the figure.
+markers of the same colour. A grasp that is both stable and clean lies near the origin, which
+is how the paper reads the figure.
 Rendered with matplotlib's Agg backend (no display) and written atomically.
 """
 
