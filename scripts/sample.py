@@ -25,7 +25,10 @@ hand from two viewpoints side by side, grasp k in colour k of a fixed palette (t
 the same colours); grasps.json's per_cloud_diversity gives the spread of the K grasps (wrist
 spread, mean pairwise rotation, in-cloud σ², distinct grasps at 2 cm / 30°). When the default
 model's K grasps are near-copies (at most 2 distinct of 4 or more), a printed note names the
-second shipped model and its settings file, which draw different grasps. An existing DIR
+second shipped model and its settings file, which draw different grasps; grasps.json's
+viewpoint gives the camera's distance from the object points and its elevation above the
+table, and when the default model sees the object from lower than its training cameras (27°)
+a printed note names the second model too, which was trained on cameras at 10–75°. An existing DIR
 is replaced only with --overwrite, and only when sample.py wrote it (then only its own files
 are replaced). Bad input exits with status 2 and one line on stderr, and writes nothing.
 """
@@ -106,22 +109,45 @@ def _check_args(args: argparse.Namespace) -> None:
     check_writable_dir(args.out)
 
 
-def _copies_hint(distinct: int, grasps: int, checkpoint: str | None) -> str | None:
-    """The line that points a user of the default model to the second one when the K grasps
-    of the cloud are near-copies (at most 2 distinct of 4 or more): the default model draws
-    one grasp per cloud. None otherwise, or when the user chose a checkpoint."""
-    if checkpoint is not None or grasps < 4 or distinct > 2:
-        return None
+# The lowest elevation of the cameras the default model was trained on (the paper's lowest
+# ring, 27° above the table); below it its refined hands touch the object less often.
+DEFAULT_MODEL_LOWEST_CAMERA_DEG = 27.0
+
+
+def _second_model() -> str:
+    """The arguments that run the second shipped model with its settings file."""
     import os
     from pathlib import Path
 
     from s2hgrasp.pretrained import EDM_CHECKPOINT
 
     settings = Path(__file__).resolve().parents[1] / "configs" / "sample" / "edm_head.yaml"
+    return f"--checkpoint {os.path.relpath(EDM_CHECKPOINT)} --config {os.path.relpath(settings)}"
+
+
+def _copies_hint(distinct: int, grasps: int, checkpoint: str | None) -> str | None:
+    """The line that points a user of the default model to the second one when the K grasps
+    of the cloud are near-copies (at most 2 distinct of 4 or more): the default model draws
+    one grasp per cloud. None otherwise, or when the user chose a checkpoint."""
+    if checkpoint is not None or grasps < 4 or distinct > 2:
+        return None
     return (
         "note: the default model draws one grasp per cloud; for different grasps run the "
-        f"second model: --checkpoint {os.path.relpath(EDM_CHECKPOINT)} --config "
-        f"{os.path.relpath(settings)} (8 to 20 times the time per grasp)"
+        f"second model: {_second_model()} (8 to 20 times the time per grasp)"
+    )
+
+
+def _low_camera_hint(elevation_deg: float, checkpoint: str | None) -> str | None:
+    """The line that points a user of the default model to the second one when the camera sat
+    lower over the table than any the default model was trained on; None otherwise, or when
+    the user chose a checkpoint."""
+    if checkpoint is not None or not elevation_deg < DEFAULT_MODEL_LOWEST_CAMERA_DEG:
+        return None
+    return (
+        f"note: the camera is {elevation_deg:.0f}° above the table, lower than the default "
+        f"model's training cameras ({DEFAULT_MODEL_LOWEST_CAMERA_DEG:.0f}–57°), from which its "
+        "hands touch the object less often; the second model, trained on cameras at 10–75°: "
+        f"{_second_model()}"
     )
 
 
@@ -159,6 +185,14 @@ def main(argv: list[str] | None = None) -> int:
         f"object {s.object_points} points, table {s.table_points_near_object} points "
         f"-> {len(done.scene.points)}; {len(done.grasps.hand)} grasps in {done.out_dir}"
     )
+    view = done.record["viewpoint"]
+    print(
+        f"camera: {view['distance_m']:.2f} m from the object points, "
+        f"{view['elevation_deg']:.0f}° above the table"
+    )
+    hint = _low_camera_hint(view["elevation_deg"], args.checkpoint)
+    if hint is not None:
+        print(hint)
     g = done.grasps
     if g.guidance_mode != "none" and g.energy_after is not None:
         flagged = int(g.nonfinite.sum()) if g.nonfinite is not None else 0

@@ -81,6 +81,20 @@ def test_full_run_on_the_example_cloud_writes_every_output(tmp_path, checkpoint)
     record = json.loads((out / "grasps.json").read_text())
     cloud = np.load(out / "cloud.npz")
     assert cloud["points"].shape == (2000, 3) and (cloud["labels"] == 1).sum() == 1000
+    # The camera the example was rendered from: 0.40 m from the duck's box centre horizontally,
+    # 0.45 m above the table. The JSON measures from the seen points' centroid, which lies a
+    # little in front of and around the box centre, hence the tolerances.
+    from s2hgrasp.capture.example import duck_mesh
+
+    verts, _ = duck_mesh()
+    centre_height = 0.5 * (verts[:, 2].min() + verts[:, 2].max())
+    true_distance = float(np.hypot(0.40, 0.45 - centre_height))
+    view = record["viewpoint"]
+    assert view["distance_m"] == pytest.approx(true_distance, abs=0.03), view
+    assert view["elevation_deg"] == pytest.approx(
+        np.degrees(np.arcsin((0.45 - centre_height) / true_distance)), abs=5.0
+    ), view
+    assert f"camera: {view['distance_m']:.2f} m from the object points" in r.stdout
     plane = np.asarray(record["table_plane"])
     obj_pts = cloud["points"][cloud["labels"] == 1].astype(np.float64)
     assert len(record["grasps"]) == 3
@@ -356,6 +370,17 @@ def test_second_model_with_its_settings_gives_different_grasps_on_the_object(tmp
     assert all(above), above
     spread = record["per_cloud_diversity"]
     assert spread["distinct"] >= 4 and spread["mean_pairwise_rotation"] > 0.35, spread  # > 20°
+
+
+def test_a_camera_lower_than_the_default_models_points_to_the_second_model(script):
+    hint = script._low_camera_hint(15.0, None)
+    assert hint is not None and "15° above the table" in hint
+    for path in (hint.split("--checkpoint ")[1].split()[0], hint.split("--config ")[1].split()[0]):
+        assert Path(path).is_file(), path
+    assert script._low_camera_hint(27.0, None) is None  # the lowest training camera
+    assert script._low_camera_hint(45.0, None) is None
+    assert script._low_camera_hint(15.0, "mine.pt") is None  # the user chose the model
+    assert script._low_camera_hint(float("nan"), None) is None
 
 
 def test_near_copies_of_the_default_model_point_to_the_second_model(script):

@@ -237,6 +237,15 @@ def _render_png(path: Path, *, scene: PreparedScene, grasps: GraspResult) -> Non
     save_png(image=image, path=path)
 
 
+def _viewpoint_block(scene: PreparedScene) -> dict[str, float]:
+    """Where the capture's camera stood: its distance from the object points' centroid (m) and
+    its elevation above the fitted table plane (degrees)."""
+    from s2hgrasp.scenes.cameras import viewpoint
+
+    distance, elevation = viewpoint(object_points=scene.object_cloud, table_plane=scene.table_plane)
+    return {"distance_m": distance, "elevation_deg": elevation}
+
+
 def write_outputs(
     folder: Path,
     *,
@@ -266,6 +275,7 @@ def write_outputs(
         "table_plane_predicted": None if grasps.table_plane is None
         else grasps.table_plane.tolist(),
         "object_centroid": scene.object_cloud.mean(axis=0).astype(float).tolist(),
+        "viewpoint": _viewpoint_block(scene),
         "preprocess_counts": dataclasses.asdict(scene.stats),
         "sampling": {"num": len(grasps.hand), "sampler": grasps.sampling.sampler,
                      "steps": grasps.steps, "eta": grasps.eta, "seed": grasps.seed,
