@@ -110,7 +110,8 @@ def _check_args(args: argparse.Namespace) -> None:
 
 
 # The lowest elevation of the cameras the default model was trained on (the paper's lowest
-# ring, 27° above the table); below it its refined hands touch the object less often.
+# ring, 27° above the table); below it, on the medium benchmark's random cameras, its refined
+# hands touched the object less often (68% of scenes below 22°, 100% above 32°).
 DEFAULT_MODEL_LOWEST_CAMERA_DEG = 27.0
 
 
@@ -145,9 +146,9 @@ def _low_camera_hint(elevation_deg: float, checkpoint: str | None) -> str | None
         return None
     return (
         f"note: the camera is {elevation_deg:.0f}° above the table, lower than the default "
-        f"model's training cameras ({DEFAULT_MODEL_LOWEST_CAMERA_DEG:.0f}–57°), from which its "
-        "hands touch the object less often; the second model, trained on cameras at 10–75°: "
-        f"{_second_model()}"
+        f"model's training cameras ({DEFAULT_MODEL_LOWEST_CAMERA_DEG:.0f}–57°); on such views of "
+        "the benchmark its hands missed the object more often; the second model was trained on "
+        f"cameras at 10–75°: {_second_model()}"
     )
 
 
