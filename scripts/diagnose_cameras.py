@@ -59,7 +59,7 @@ def main(argv: list[str] | None = None) -> int:
 
     from s2hgrasp.evaluation.records import read_records_csv
     from s2hgrasp.evaluation.report import correlation, summarize_records
-    from s2hgrasp.evaluation.scenes import DatasetScenes
+    from s2hgrasp.evaluation.scenes import open_scene_set
     from s2hgrasp.scenes.cameras import viewpoint
 
     records = [r for r in read_records_csv(csv_path) if r.grasp == 0]
@@ -70,15 +70,11 @@ def main(argv: list[str] | None = None) -> int:
             fail(f"--method: not in {csv_path}: {', '.join(missing)}")
         methods = list(dict.fromkeys(args.method))
     try:
-        ss = DatasetScenes(
-            root=scenes["root"],
-            split=scenes["split"],
-            subset=scenes.get("subset", "test"),
-            max_scenes=scenes.get("max_scenes"),
-        )
+        ss = open_scene_set(scenes)
     except (ValueError, KeyError, OSError) as exc:
         fail(f"{root}: its dataset cannot be opened: {exc}")
     cameras: dict[int, dict[str, float]] = {}
+    seen: dict[int, tuple[str, int]] = {}  # scene -> (object, view) in the dataset
     for i in sorted({r.scene for r in records}):
         s = ss.scene(i) if i < len(ss) else None
         if s is None:
@@ -87,12 +83,13 @@ def main(argv: list[str] | None = None) -> int:
             object_points=s.points[s.point_labels == 1], table_plane=s.table_plane
         )
         cameras[i] = {"distance": distance, "elevation": elevation}
+        seen[i] = (s.object_id, s.view_id)
     for r in records:
-        s = ss.scene(r.scene)
-        if (s.object_id, s.view_id) != (r.object_id, r.view_id):
+        if seen[r.scene] != (r.object_id, r.view_id):
+            obj, view = seen[r.scene]
             fail(
                 f"{root}: scene {r.scene} is {r.object_id} view {r.view_id} in the CSV but "
-                f"{s.object_id} view {s.view_id} in {scenes['root']}"
+                f"{obj} view {view} in {scenes['root']}"
             )
 
     head = (

@@ -75,7 +75,7 @@ def main(argv: list[str] | None = None) -> int:
         unseen_fingertips,
     )
     from s2hgrasp.evaluation.report import correlation
-    from s2hgrasp.evaluation.scenes import DatasetScenes
+    from s2hgrasp.evaluation.scenes import open_scene_set
     from s2hgrasp.guidance.config import GuidanceConfig
     from s2hgrasp.guidance.guided import guidance_problem
     from s2hgrasp.guidance.symmetry import (
@@ -88,12 +88,7 @@ def main(argv: list[str] | None = None) -> int:
     from s2hgrasp.hand.zones import fingertip_labels, zone_labels
 
     torch.set_num_threads(1)
-    ss = DatasetScenes(
-        root=scenes["root"],
-        split=scenes["split"],
-        subset=scenes.get("subset", "test"),
-        max_scenes=scenes.get("max_scenes"),
-    )
+    ss = open_scene_set(scenes)
     hand = load_hand(ss.hand_model)
     tips = fingertip_labels(zones=hand.contact_zones, num_vertices=hand.num_vertices)
     sides = zone_labels(  # 1 thumb, 0 other digits and palm
