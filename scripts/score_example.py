@@ -25,9 +25,10 @@ distinct grasps among the ``--num``). ``key=value`` overrides reach ``SamplingCo
 (``guidance.scale=0.03``), on top of the ``sampling`` section of a ``scripts/sample.py``
 settings file given by ``--config`` (e.g. ``configs/sample/edm_head.yaml``); use them to tune
 guidance on these scenes, never on a benchmark test split. ``--true-surface`` is a diagnostic:
-guidance's completion is replaced by 1024 points on the true mesh, so the rows say how far a
-perfect completion would take guidance (an upper bound no user has; with
-``guidance.object_estimate=completion`` it is what guidance sees).
+guidance's completion is replaced by ``--true-surface-points`` (1024) points on the true mesh,
+so the rows say how far a perfect completion would take guidance (an upper bound no user has;
+with ``guidance.object_estimate=completion`` it is what guidance sees; raise
+``guidance.surface_points`` with the count, or guidance keeps a random 1024 of them).
 """
 
 from __future__ import annotations
@@ -230,7 +231,13 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument(
         "--true-surface",
         action="store_true",
-        help="diagnostic upper bound: guidance's completion is 1024 points of the true mesh",
+        help="diagnostic upper bound: guidance's completion is points of the true mesh",
+    )
+    p.add_argument(
+        "--true-surface-points",
+        type=int,
+        default=1024,
+        help="points of the true mesh for --true-surface (default 1024)",
     )
     p.add_argument(
         "--cameras",
@@ -251,6 +258,8 @@ def main(argv: list[str] | None = None) -> int:
             f"--cameras: unknown {', '.join(unknown) or '(none given)'}; "
             f"pick from {', '.join(CAMERAS)}"
         )
+    if args.true_surface_points < 16:
+        fail(f"--true-surface-points must be >= 16, got {args.true_surface_points}")
     if args.checkpoint:
         check_input_file(args.checkpoint, what="checkpoint")
     if args.config:
@@ -285,7 +294,11 @@ def main(argv: list[str] | None = None) -> int:
         for name, cloud, v, f, extrinsic in _scenes(args.procedural, args.real, camera):
             scene = prepare_scene(cloud, units="m", config=PreprocessConfig())
             mesh = SimpleNamespace(vertices=v, faces=f)
-            truth = _true_surface(mesh, extrinsic) if args.true_surface else None
+            truth = (
+                _true_surface(mesh, extrinsic, args.true_surface_points)
+                if args.true_surface
+                else None
+            )
             plane = table_plane_in_camera(extrinsic)
             scenes.append((camera, name, scene, mesh, extrinsic, plane, truth))
     header = (

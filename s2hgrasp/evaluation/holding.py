@@ -14,20 +14,34 @@ reads the true meshes, so it is for understanding results, never for a generator
   pressing in).
 - :func:`thumb_opposes`: whether the thumb's contacts face the other digits' and the palm's
   from the opposite side of the object (a pinch, the other way to hold without support).
+- :func:`random_directions` and :func:`shift_agreement`: how far one grasp's simulation
+  displacement survives a small rigid shift of the hand (``scripts/diagnose_sim_noise.py``):
+  whether a single grasp holds can hinge on a fraction of a millimetre, which bounds what any
+  ranking of grasps from an estimated object can achieve.
 """
 
 from __future__ import annotations
+
+import dataclasses
 
 import numpy as np
 from scipy.spatial import cKDTree
 
 __all__ = [
+    "HELD_CM",
+    "ShiftAgreement",
     "SurfaceSample",
     "contact_balance",
+    "random_directions",
+    "shift_agreement",
     "supports_from_below",
     "thumb_opposes",
     "unseen_fingertips",
 ]
+
+# A grasp "keeps" the object when the simulation moves it less than this (cm): the threshold
+# of the README's holding tables.
+HELD_CM = 2.0
 
 
 class SurfaceSample:
@@ -153,3 +167,60 @@ def thumb_opposes(
             return False
         means.append(m / norm)
     return bool(means[0] @ means[1] < max_cos)
+
+
+def random_directions(count: int, rng: np.random.Generator) -> np.ndarray:
+    """(count, 3) unit vectors uniform on the sphere (normalised Gaussian draws)."""
+    if count < 0:
+        raise ValueError(f"count must be >= 0, got {count}")
+    d = rng.normal(size=(count, 3))
+    norm = np.linalg.norm(d, axis=1, keepdims=True)
+    while np.any(norm < 1e-12):  # a zero draw has no direction: draw those again
+        bad = norm[:, 0] < 1e-12
+        d[bad] = rng.normal(size=(int(bad.sum()), 3))
+        norm = np.linalg.norm(d, axis=1, keepdims=True)
+    return d / norm
+
+
+@dataclasses.dataclass(frozen=True)
+class ShiftAgreement:
+    """How the displacements of the same grasps compare before and after a shift.
+
+    rank_correlation: Spearman's ρ between the two (NaN when either is constant or fewer than
+    two grasps); agreement: share of grasps that keep the object (< ``held_cm``) both times or
+    neither; held_before / held_after: share that keep it; still_held: share of those that kept
+    it before that still keep it after (NaN when none did).
+    """
+
+    rank_correlation: float
+    agreement: float
+    held_before: float
+    held_after: float
+    still_held: float
+
+
+def shift_agreement(
+    before: np.ndarray, after: np.ndarray, *, held_cm: float = HELD_CM
+) -> ShiftAgreement:
+    """Compare displacements (cm) of the same grasps before and after a change (1-D arrays of
+    one length, at least one grasp)."""
+    from scipy.stats import rankdata
+
+    from s2hgrasp.evaluation.report import correlation
+
+    a, b = np.asarray(before, dtype=np.float64), np.asarray(after, dtype=np.float64)
+    if a.shape != b.shape or a.ndim != 1 or len(a) == 0:
+        raise ValueError(
+            f"shift_agreement needs two non-empty 1-D arrays of one length, got {a.shape}, "
+            f"{b.shape}"
+        )
+    if not (np.all(np.isfinite(a)) and np.all(np.isfinite(b))):
+        raise ValueError("shift_agreement: displacements must be finite")
+    ha, hb = a < held_cm, b < held_cm
+    return ShiftAgreement(
+        rank_correlation=correlation(rankdata(a), rankdata(b)),
+        agreement=float(np.mean(ha == hb)),
+        held_before=float(ha.mean()),
+        held_after=float(hb.mean()),
+        still_held=float(hb[ha].mean()) if ha.any() else float("nan"),
+    )

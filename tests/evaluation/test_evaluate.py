@@ -231,6 +231,72 @@ def test_camera_bins_reject_a_folder_that_is_not_an_evaluation(tmp_path):
     assert "not an eval.py summary" in done.stderr
 
 
+def test_sim_noise_shifted_hands_score_alike_independently(
+    full_run, tiny_root, mesh_folder, hand, tmp_path
+):
+    """diagnose_sim_noise.py: every hand it reports, rebuilt from the CSV's 61-vectors (float32
+    batches of 256 in CSV order, here one, as the script documents: the protocol's simulation
+    can turn on float rounding) and moved by the direction and length it wrote, scores the same
+    displacement with score_grasp, on a mesh loaded and placed independently."""
+    import csv
+
+    _, out, scenes = full_run
+    table = tmp_path / "shifts.csv"
+    done = subprocess.run(
+        [sys.executable, str(REPO / "scripts" / "diagnose_sim_noise.py"), str(out), "--method",
+         "ours", "--shifts", "1,4", "--workers", "0", "--out", str(table)],
+        capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    assert "re-simulated as recorded:" in done.stdout
+    first = [r for r in read_records_csv(out / "grasps.csv") if r.method == "ours" and r.grasp == 0]
+    with torch.no_grad():
+        H = torch.from_numpy(np.stack([r.hand for r in first]))
+        posed = hand.forward_vector(H).vertices.double().numpy()
+    V = dict(zip((r.scene for r in first), posed, strict=True))
+    with table.open(newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert sorted((int(r["scene"]), float(r["shift_mm"])) for r in rows) == sorted(
+        (s, mm) for s in V for mm in (0.0, 1.0, 4.0)
+    )
+    unshifted = [float(r["displacement_cm"]) for r in rows if float(r["shift_mm"]) == 0]
+    assert f"| ours | 0 | {len(first)} | {np.mean(unshifted):.2f} |" in done.stdout
+    meshes = {o.object_id: o for o in load_mesh_folder(mesh_folder)}
+    ds = S2HGDataset(root=tiny_root, split="view", subset="test")
+    for r in rows:
+        d = np.array([float(r[k]) for k in ("dx", "dy", "dz")])
+        mm = float(r["shift_mm"])
+        assert np.linalg.norm(d) == pytest.approx(1.0 if mm else 0.0, abs=1e-6)
+        s = ds[scenes.items[int(r["scene"])]]
+        m = score_grasp(
+            hand_vertices=V[int(r["scene"])] + d * mm * 1e-3,
+            hand_faces=hand.faces.numpy(),
+            obj=meshes[s.object_id],
+            plane=s.table_plane.numpy(),
+            object_pose=s.object_pose.numpy().astype(np.float64),
+            metrics=("displacement",),
+        )
+        assert float(r["displacement_cm"]) == pytest.approx(m.displacement_cm, abs=1e-5)
+
+
+def test_sim_noise_rejects_bad_shifts_and_a_folder_that_is_not_an_evaluation(full_run, tmp_path):
+    _, out, _ = full_run
+    script = str(REPO / "scripts" / "diagnose_sim_noise.py")
+    (tmp_path / "grasps.csv").write_text("method,scene\n")
+    (tmp_path / "summary.json").write_text("{}")
+    for argv, message in (
+        ([str(out), "--shifts", "-1"], "--shifts must be millimetres"),
+        ([str(out), "--shifts", "a,b"], "--shifts must be comma-separated"),
+        ([str(out), "--method", "nobody"], "--method: not in"),
+        ([str(tmp_path)], "not an eval.py summary"),
+    ):
+        done = subprocess.run(
+            [sys.executable, script, *argv], capture_output=True, text=True, timeout=120
+        )
+        assert done.returncode == 2 and len(done.stderr.strip().splitlines()) == 1, done.stderr
+        assert message in done.stderr, done.stderr
+
+
 def test_table_has_every_row_and_column(full_run):
     _, out, _ = full_run
     lines = (out / "table.md").read_text().splitlines()

@@ -99,3 +99,47 @@ def test_thumb_opposes_only_from_the_far_side():
     lifted = _on_sphere(np.array([[1.0, 0.0, 0.0], [1.0, 0.05, 0.0]]), 0.01)
     assert not thumb_opposes(np.concatenate([lifted, far_side]), s, zone)
     assert not thumb_opposes(np.concatenate([thumb, far_side]), s, np.array([1, 1, -1, -1]))
+
+
+def test_random_directions_are_unit_isotropic_and_seeded():
+    from s2hgrasp.evaluation.holding import random_directions
+
+    d = random_directions(20000, np.random.default_rng(3))
+    assert d.shape == (20000, 3)
+    assert np.allclose(np.linalg.norm(d, axis=1), 1.0)
+    # Uniform on the sphere: mean 0, each coordinate's second moment 1/3.
+    assert np.abs(d.mean(axis=0)).max() < 0.02
+    assert np.allclose((d**2).mean(axis=0), 1 / 3, atol=0.01)
+    assert np.array_equal(d[:5], random_directions(5, np.random.default_rng(3)))
+    assert random_directions(0, np.random.default_rng(0)).shape == (0, 3)
+    with pytest.raises(ValueError, match="count"):
+        random_directions(-1, np.random.default_rng(0))
+
+
+def test_shift_agreement_of_a_hand_computed_case():
+    from s2hgrasp.evaluation.holding import shift_agreement
+
+    # Ranks (1, 2, 3, 4) and (1, 3, 2, 4): Spearman 1 − 6·Σd²/(n(n²−1)) = 1 − 12/60 = 0.8.
+    # Kept (< 2 cm) before: yes yes no no; after: yes no yes no.
+    a = shift_agreement(np.array([0.5, 1.0, 3.0, 5.0]), np.array([0.6, 2.5, 1.0, 6.0]))
+    assert a.rank_correlation == pytest.approx(0.8)
+    assert (a.agreement, a.held_before, a.held_after, a.still_held) == (0.5, 0.5, 0.5, 0.5)
+    same = shift_agreement(np.array([0.1, 4.0, 9.0]), np.array([0.1, 4.0, 9.0]))
+    assert same.rank_correlation == pytest.approx(1.0) and same.agreement == 1.0
+    assert same.still_held == 1.0
+    flipped = shift_agreement(np.array([1.0, 3.0]), np.array([3.0, 1.0]), held_cm=2.0)
+    assert flipped.rank_correlation == pytest.approx(-1.0) and flipped.agreement == 0.0
+
+
+def test_shift_agreement_undefined_cases_and_bad_input():
+    from s2hgrasp.evaluation.holding import shift_agreement
+
+    none_kept = shift_agreement(np.array([5.0, 6.0]), np.array([5.0, 5.0]))
+    assert np.isnan(none_kept.rank_correlation) and np.isnan(none_kept.still_held)
+    assert none_kept.agreement == 1.0 and none_kept.held_before == 0.0
+    with pytest.raises(ValueError, match="one length"):
+        shift_agreement(np.zeros(3), np.zeros(2))
+    with pytest.raises(ValueError, match="one length"):
+        shift_agreement(np.zeros(0), np.zeros(0))
+    with pytest.raises(ValueError, match="finite"):
+        shift_agreement(np.array([1.0, np.nan]), np.array([1.0, 2.0]))

@@ -78,9 +78,11 @@ CASES = [
     ("score_example", ["--checkpoint", "/nonexistent.pt"], 2, "does not exist"),
     ("score_example", ["--config", "/nonexistent.yaml"], 2, "does not exist"),
     ("score_example", ["--cameras", "example,nowhere"], 2, "unknown nowhere"),
+    ("score_example", ["--true-surface-points", "3"], 2, "--true-surface-points must be"),
     ("diagnose_holding", ["/nonexistent_eval"], 2, "does not exist"),
     ("diagnose_holding", ["{tmp}", "--raw", "A"], 2, "does not exist"),
     ("diagnose_cameras", ["/nonexistent_eval"], 2, "does not exist"),
+    ("diagnose_sim_noise", ["/nonexistent_eval"], 2, "does not exist"),
     ("diagnose_cameras", ["{tmp}/no_eval/grasps.csv", "--bins", "0"], 2, "does not exist"),
     (
         "import_grasps",

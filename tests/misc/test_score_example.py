@@ -54,3 +54,23 @@ def test_each_camera_sees_the_object_from_its_distance_and_elevation(score_examp
     heights = cloud @ plane[:3] + plane[3]
     assert heights.min() > -0.01
     assert (heights > 0.01).sum() > 50
+
+
+def test_true_surface_points_lie_on_the_mesh_placed_in_the_camera_frame(score_example):
+    import trimesh
+
+    from s2hgrasp.capture.example import duck_mesh
+
+    v, f = duck_mesh()
+    _, extrinsic = score_example._render(v, f, "far")
+    pts = score_example._true_surface(SimpleMesh(v, f), extrinsic, 3000)
+    assert pts.shape == (3000, 3)
+    # Back in the world frame every point is on the duck's surface.
+    world = (pts - extrinsic[:3, 3]) @ extrinsic[:3, :3]
+    _, dist, _ = trimesh.proximity.closest_point(trimesh.Trimesh(v, f, process=False), world)
+    assert dist.max() < 1e-9
+
+
+class SimpleMesh:
+    def __init__(self, vertices, faces):
+        self.vertices, self.faces = vertices, faces
