@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import errno
 import functools
+import json
 import os
 import sys
 import tempfile
@@ -24,6 +25,7 @@ __all__ = [
     "CLIError",
     "check_config_file",
     "check_eval_csv",
+    "check_eval_dataset",
     "check_input_file",
     "check_writable_dir",
     "error_line",
@@ -96,6 +98,22 @@ def check_eval_csv(path: str | Path) -> Path:
     ``grasps.csv``) or the CSV itself; a :class:`CLIError` when it is not a readable file."""
     p = Path(path)
     return check_input_file(p / "grasps.csv" if p.is_dir() else p, what="grasps.csv")
+
+
+def check_eval_dataset(root: str | Path) -> dict:
+    """The scene-set description (``meta.scenes``) of the ``eval.py`` output folder ``root``,
+    or a :class:`CLIError` when its ``summary.json`` is missing, is not an evaluation summary,
+    or was not made on a dataset split (the diagnosis scripts read the dataset's meshes)."""
+    root = Path(root)
+    summary = check_input_file(root / "summary.json", what="summary.json")
+    try:
+        scenes = json.loads(summary.read_text())["meta"]["scenes"]
+        kind = scenes.get("kind")
+    except (ValueError, KeyError, TypeError, AttributeError):
+        fail(f"{root}/summary.json is not an eval.py summary")
+    if kind != "dataset":
+        fail(f"{root}: not an evaluation of a dataset split (scenes: {kind!r})")
+    return scenes
 
 
 def check_writable_dir(path: str | Path, *, what: str = "--out") -> Path:

@@ -18,9 +18,8 @@ status 2 and one line on stderr.
 from __future__ import annotations
 
 import argparse
-import json
 
-from s2hgrasp.cli import check_eval_csv, check_input_file, fail, main_wrapper
+from s2hgrasp.cli import check_eval_csv, check_eval_dataset, fail, main_wrapper
 
 QUANTITIES = (
     ("distance", "camera distance (m)", "{:.2f}"),
@@ -45,21 +44,15 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     csv_path = check_eval_csv(args.eval_dir)
     root = csv_path.parent
-    check_input_file(root / "summary.json", what="summary.json")
     if args.bins < 1:
         fail(f"--bins must be >= 1, got {args.bins}")
-    try:
-        scenes = json.loads((root / "summary.json").read_text())["meta"]["scenes"]
-    except (ValueError, KeyError, TypeError):
-        fail(f"{root}/summary.json is not an eval.py summary")
-    if scenes.get("kind") != "dataset":
-        fail(f"{root}: not an evaluation of a dataset split (scenes: {scenes.get('kind')!r})")
+    scenes = check_eval_dataset(root)
 
     import numpy as np
 
     from s2hgrasp.evaluation.records import read_records_csv
     from s2hgrasp.evaluation.report import correlation, summarize_records
-    from s2hgrasp.evaluation.scenes import open_scene_set
+    from s2hgrasp.evaluation.scenes import open_scene_set, records_scenes
     from s2hgrasp.scenes.cameras import viewpoint
 
     records = [r for r in read_records_csv(csv_path) if r.grasp == 0]
@@ -73,24 +66,16 @@ def main(argv: list[str] | None = None) -> int:
         ss = open_scene_set(scenes)
     except (ValueError, KeyError, OSError) as exc:
         fail(f"{root}: its dataset cannot be opened: {exc}")
+    try:
+        loaded = records_scenes(ss, records)
+    except ValueError as exc:
+        fail(f"{root}: {exc} ({scenes['root']})")
     cameras: dict[int, dict[str, float]] = {}
-    seen: dict[int, tuple[str, int]] = {}  # scene -> (object, view) in the dataset
-    for i in sorted({r.scene for r in records}):
-        s = ss.scene(i) if i < len(ss) else None
-        if s is None:
-            fail(f"{root}: scene {i} is not in {scenes['root']} (was the evaluation made on it?)")
+    for i, s in loaded.items():
         distance, elevation = viewpoint(
             object_points=s.points[s.point_labels == 1], table_plane=s.table_plane
         )
         cameras[i] = {"distance": distance, "elevation": elevation}
-        seen[i] = (s.object_id, s.view_id)
-    for r in records:
-        if seen[r.scene] != (r.object_id, r.view_id):
-            obj, view = seen[r.scene]
-            fail(
-                f"{root}: scene {r.scene} is {r.object_id} view {r.view_id} in the CSV but "
-                f"{obj} view {view} in {scenes['root']}"
-            )
 
     head = (
         "| scenes | depth (cm) | volume (cm³) | displacement (cm) | contact (%) | "

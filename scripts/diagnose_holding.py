@@ -28,11 +28,10 @@ from __future__ import annotations
 
 import argparse
 import csv
-import json
 import sys
 from pathlib import Path
 
-from s2hgrasp.cli import check_input_file, fail, main_wrapper
+from s2hgrasp.cli import check_eval_dataset, check_input_file, fail, main_wrapper
 
 
 @main_wrapper("diagnose_holding.py")
@@ -45,15 +44,11 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     root = Path(args.eval_dir)
     check_input_file(root / "grasps.csv", what="grasps.csv")
-    check_input_file(root / "summary.json", what="summary.json")
     if args.every < 1:
         fail(f"--every must be >= 1, got {args.every}")
     if (args.raw is None) != (args.refined is None):
         fail("--raw and --refined go together")
-    meta = json.loads((root / "summary.json").read_text())["meta"]
-    scenes = meta.get("scenes", {})
-    if scenes.get("kind") != "dataset":
-        fail(f"{root}: not an evaluation of a dataset split (scenes: {scenes.get('kind')!r})")
+    scenes = check_eval_dataset(root)
     with open(root / "grasps.csv", newline="") as f:
         rows = [r for r in csv.DictReader(f) if int(r["scene"]) % args.every == 0]
     if not rows:

@@ -30,12 +30,11 @@ never an input of a generator. Bad input exits with status 2 and one line on std
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 from s2hgrasp.cli import (
     check_eval_csv,
-    check_input_file,
+    check_eval_dataset,
     check_writable_dir,
     fail,
     main_wrapper,
@@ -67,7 +66,6 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     csv_path = check_eval_csv(args.eval_dir)
     root = csv_path.parent
-    check_input_file(root / "summary.json", what="summary.json")
     shifts = _shifts(args.shifts)
     if args.every < 1:
         fail(f"--every must be >= 1, got {args.every}")
@@ -75,19 +73,14 @@ def main(argv: list[str] | None = None) -> int:
         fail(f"--workers must be >= 0, got {args.workers}")
     if args.out:
         check_writable_dir(Path(args.out).parent, what="--out")
-    try:
-        scenes = json.loads((root / "summary.json").read_text())["meta"]["scenes"]
-    except (ValueError, KeyError, TypeError):
-        fail(f"{root}/summary.json is not an eval.py summary")
-    if scenes.get("kind") != "dataset":
-        fail(f"{root}: not an evaluation of a dataset split (scenes: {scenes.get('kind')!r})")
+    scenes = check_eval_dataset(root)
 
     import numpy as np
     import torch
 
     from s2hgrasp.evaluation.holding import HELD_CM, random_directions, shift_agreement
     from s2hgrasp.evaluation.records import read_records_csv
-    from s2hgrasp.evaluation.scenes import open_scene_set
+    from s2hgrasp.evaluation.scenes import open_scene_set, records_scenes
     from s2hgrasp.hand import load_hand
     from s2hgrasp.io import atomic_write_text
     from s2hgrasp.metrics import score_grasps
@@ -109,19 +102,10 @@ def main(argv: list[str] | None = None) -> int:
         ss = open_scene_set(scenes)
     except (ValueError, KeyError, OSError) as exc:
         fail(f"{root}: its dataset cannot be opened: {exc}")
-    loaded = {}
-    for i in sorted({r.scene for r in records}):
-        s = ss.scene(i) if i < len(ss) else None
-        if s is None:
-            fail(f"{root}: scene {i} is not in {scenes['root']} (was the evaluation made on it?)")
-        loaded[i] = s
-    for r in records:
-        s = loaded[r.scene]
-        if (s.object_id, s.view_id) != (r.object_id, r.view_id):
-            fail(
-                f"{root}: scene {r.scene} is {r.object_id} view {r.view_id} in the CSV but "
-                f"{s.object_id} view {s.view_id} in {scenes['root']}"
-            )
+    try:
+        loaded = records_scenes(ss, records)
+    except ValueError as exc:
+        fail(f"{root}: {exc} ({scenes['root']})")
     meshes = ss.meshes({s.object_id for s in loaded.values()})
     hand = load_hand(ss.hand_model)
     faces = hand.faces.cpu().numpy()

@@ -39,6 +39,7 @@ __all__ = [
     "object_folder_scenes",
     "object_meshes",
     "open_scene_set",
+    "records_scenes",
     "shard_batches",
 ]
 
@@ -341,6 +342,29 @@ def open_scene_set(description: dict[str, Any]) -> SceneSet:
             units=description.get("units", "m"),
         )
     raise ValueError(f"unknown scene set kind {kind!r}")
+
+
+def records_scenes(scene_set: SceneSet, records: Sequence[Any]) -> dict[int, EvalScene]:
+    """{scene: EvalScene} of the scenes an evaluation's records (``GraspRecord``) were drawn
+    for, each checked against its records: a one-line ValueError when a record's scene is not
+    in ``scene_set`` or holds another object or view there (the set the evaluation was not
+    made on)."""
+    out: dict[int, EvalScene] = {}
+    for r in records:
+        if r.scene not in out:
+            s = scene_set.scene(r.scene) if 0 <= r.scene < len(scene_set) else None
+            if s is None:
+                raise ValueError(
+                    f"scene {r.scene} is not in the scene set (was the evaluation made on it?)"
+                )
+            out[r.scene] = s
+        s = out[r.scene]
+        if (s.object_id, s.view_id) != (r.object_id, r.view_id):
+            raise ValueError(
+                f"scene {r.scene} is {r.object_id} view {r.view_id} in the records but "
+                f"{s.object_id} view {s.view_id} in the scene set"
+            )
+    return out
 
 
 def object_folder_scenes(

@@ -231,6 +231,22 @@ def test_camera_bins_reject_a_folder_that_is_not_an_evaluation(tmp_path):
     assert "not an eval.py summary" in done.stderr
 
 
+def test_records_scenes_checks_each_record_against_its_scene(full_run):
+    from s2hgrasp.evaluation.scenes import records_scenes
+
+    _, out, scenes = full_run
+    records = read_records_csv(out / "grasps.csv")
+    loaded = records_scenes(scenes, records)
+    assert sorted(loaded) == list(range(len(scenes)))
+    for r in records:
+        assert (loaded[r.scene].object_id, loaded[r.scene].view_id) == (r.object_id, r.view_id)
+    other = dataclasses.replace(records[0], view_id=records[0].view_id + 1000)
+    with pytest.raises(ValueError, match="in the records but"):
+        records_scenes(scenes, [records[0], other])
+    with pytest.raises(ValueError, match="is not in the scene set"):
+        records_scenes(scenes, [dataclasses.replace(records[0], scene=len(scenes))])
+
+
 def test_sim_noise_shifted_hands_score_alike_independently(
     full_run, tiny_root, mesh_folder, hand, tmp_path
 ):

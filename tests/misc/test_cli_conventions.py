@@ -11,6 +11,7 @@ import pytest
 from s2hgrasp.cli import (
     CLIError,
     check_config_file,
+    check_eval_dataset,
     check_input_file,
     check_writable_dir,
     error_line,
@@ -66,6 +67,24 @@ def test_check_input_file(tmp_path):
         check_input_file(tmp_path / "nope.ply", what="--input")
     with pytest.raises(CLIError, match="is not a file"):
         check_input_file(tmp_path)
+
+
+def test_check_eval_dataset_reads_the_scene_set_of_a_dataset_evaluation(tmp_path):
+    scenes = {"kind": "dataset", "root": "data/built/x", "split": "view", "subset": "test"}
+    (tmp_path / "summary.json").write_text(json.dumps({"meta": {"scenes": scenes}}))
+    assert check_eval_dataset(tmp_path) == scenes
+    with pytest.raises(CLIError, match="summary.json .* does not exist"):
+        check_eval_dataset(tmp_path / "elsewhere")
+    for text, message in (
+        ("not json", "is not an eval.py summary"),
+        ("[1, 2]", "is not an eval.py summary"),
+        (json.dumps({"meta": {}}), "is not an eval.py summary"),
+        (json.dumps({"meta": {"scenes": "x"}}), "is not an eval.py summary"),
+        (json.dumps({"meta": {"scenes": {"kind": "objects"}}}), "not an evaluation of a dataset"),
+    ):
+        (tmp_path / "summary.json").write_text(text)
+        with pytest.raises(CLIError, match=message):
+            check_eval_dataset(tmp_path)
 
 
 def test_check_writable_dir_creates_nothing(tmp_path):
