@@ -50,26 +50,17 @@ def main(argv: list[str] | None = None) -> int:
 
     import numpy as np
 
-    from s2hgrasp.evaluation.records import read_records_csv
+    from s2hgrasp.evaluation.records import chosen_methods, read_records_csv
     from s2hgrasp.evaluation.report import correlation, summarize_records
     from s2hgrasp.evaluation.scenes import open_scene_set, records_scenes
     from s2hgrasp.scenes.cameras import viewpoint
 
     records = [r for r in read_records_csv(csv_path) if r.grasp == 0]
-    methods = list(dict.fromkeys(r.method for r in records))
-    if args.method:
-        missing = [m for m in args.method if m not in methods]
-        if missing:
-            fail(f"--method: not in {csv_path}: {', '.join(missing)}")
-        methods = list(dict.fromkeys(args.method))
     try:
-        ss = open_scene_set(scenes)
+        methods = chosen_methods([r.method for r in records], args.method)
+        loaded = records_scenes(open_scene_set(scenes), records)
     except (ValueError, KeyError, OSError) as exc:
-        fail(f"{root}: its dataset cannot be opened: {exc}")
-    try:
-        loaded = records_scenes(ss, records)
-    except ValueError as exc:
-        fail(f"{root}: {exc} ({scenes['root']})")
+        fail(f"{root}: {exc}")
     cameras: dict[int, dict[str, float]] = {}
     for i, s in loaded.items():
         distance, elevation = viewpoint(

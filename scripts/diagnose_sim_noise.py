@@ -79,33 +79,28 @@ def main(argv: list[str] | None = None) -> int:
     import torch
 
     from s2hgrasp.evaluation.holding import HELD_CM, random_directions, shift_agreement
-    from s2hgrasp.evaluation.records import read_records_csv
+    from s2hgrasp.evaluation.records import chosen_methods, read_records_csv
     from s2hgrasp.evaluation.scenes import open_scene_set, records_scenes
     from s2hgrasp.hand import load_hand
     from s2hgrasp.io import atomic_write_text
     from s2hgrasp.metrics import score_grasps
 
     records = [r for r in read_records_csv(csv_path) if r.grasp == 0 and r.scene % args.every == 0]
-    methods = list(dict.fromkeys(r.method for r in records))
-    if args.method:
-        missing = [m for m in args.method if m not in methods]
-        if missing:
-            fail(f"--method: not in {csv_path}: {', '.join(missing)}")
-        methods = list(dict.fromkeys(args.method))
+    try:
+        methods = chosen_methods([r.method for r in records], args.method)
+    except ValueError as exc:
+        fail(f"{csv_path}: {exc}")
     records = [r for r in records if r.method in methods]
-    missing_disp = [r for r in records if r.metrics.displacement_cm is None]
-    if missing_disp:
-        fail(f"{csv_path}: {missing_disp[0].method!r} has no simulation displacement")
     if not records:
         fail(f"{csv_path} has no grasps")
+    no_sim = [r for r in records if r.metrics.displacement_cm is None]
+    if no_sim:
+        fail(f"{csv_path}: {no_sim[0].method!r} has no simulation displacement")
     try:
         ss = open_scene_set(scenes)
-    except (ValueError, KeyError, OSError) as exc:
-        fail(f"{root}: its dataset cannot be opened: {exc}")
-    try:
         loaded = records_scenes(ss, records)
-    except ValueError as exc:
-        fail(f"{root}: {exc} ({scenes['root']})")
+    except (ValueError, KeyError, OSError) as exc:
+        fail(f"{root}: {exc}")
     meshes = ss.meshes({s.object_id for s in loaded.values()})
     hand = load_hand(ss.hand_model)
     faces = hand.faces.cpu().numpy()

@@ -35,7 +35,7 @@ def main(argv: list[str] | None = None) -> int:
     out = Path(args.out)
     check_writable_dir(out.parent, what="--out")
 
-    from s2hgrasp.evaluation.records import methods_in_order, read_records_csv
+    from s2hgrasp.evaluation.records import chosen_methods, methods_in_order, read_records_csv
     from s2hgrasp.evaluation.report import summarize_all, summarize_by_category
     from s2hgrasp.viz.tradeoff import plot_tradeoff
 
@@ -49,10 +49,10 @@ def main(argv: list[str] | None = None) -> int:
         records.extend(r for r in mine if r.method not in taken)
         taken.update(names)
     if args.method:
-        wanted = list(dict.fromkeys(args.method))
-        missing = [m for m in wanted if m not in taken]
-        if missing:
-            fail(f"--method: not in the evaluations: {'; '.join(missing)}")
+        try:
+            wanted = chosen_methods([r.method for r in records], args.method)
+        except ValueError as exc:
+            fail(str(exc))
         order = {m: i for i, m in enumerate(wanted)}
         records = sorted((r for r in records if r.method in order), key=lambda r: order[r.method])
     summaries = summarize_all(records)

@@ -29,6 +29,7 @@ __all__ = [
     "GT_METHOD",
     "GraspRecord",
     "badness",
+    "chosen_methods",
     "merge_shards",
     "methods_in_order",
     "read_records_csv",
@@ -132,6 +133,19 @@ def methods_in_order(records: Sequence[GraspRecord]) -> list[str]:
     """Methods in first-seen order, "GT" first."""
     seen = list(dict.fromkeys(r.method for r in records))
     return sorted(seen, key=lambda m: (m != GT_METHOD, seen.index(m)))
+
+
+def chosen_methods(available: Sequence[str], wanted: Sequence[str] | None) -> list[str]:
+    """The methods a script reports: ``wanted`` (a ``--method`` list, duplicates dropped, in its
+    order) or, when it is empty or None, every one of ``available`` in its order. A one-line
+    ValueError names the wanted methods that are not available."""
+    if not wanted:
+        return list(dict.fromkeys(available))
+    missing = [m for m in dict.fromkeys(wanted) if m not in set(available)]
+    if missing:
+        known = "; ".join(dict.fromkeys(available))
+        raise ValueError(f"--method: {'; '.join(missing)}: not among the methods ({known})")
+    return list(dict.fromkeys(wanted))
 
 
 def sort_records(records: Sequence[GraspRecord]) -> list[GraspRecord]:

@@ -10,8 +10,9 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
-from s2hgrasp.evaluation.records import GraspRecord, records_csv
+from s2hgrasp.evaluation.records import GraspRecord, chosen_methods, records_csv
 from s2hgrasp.metrics import GraspMetrics
 
 SCRIPTS = Path(__file__).resolve().parents[2] / "scripts"
@@ -86,7 +87,7 @@ def test_unknown_method_and_foreign_csv_are_one_line_and_status_2(tmp_path):
     a = _eval_dir(tmp_path, "a", {"Ours": [(10.0, 2.0)]})
     done = _run(str(a), "--out", str(tmp_path / "t.png"), "--method", "Ours", "--method", "Nobody")
     assert done.returncode == 2 and done.stderr.strip().splitlines() == [
-        "plot_tradeoff.py: error: --method: not in the evaluations: Nobody"
+        "plot_tradeoff.py: error: --method: Nobody: not among the methods (Ours)"
     ], done.stderr
     (tmp_path / "bad.csv").write_text("not,an,evaluation\n1,2,3\n")
     done = _run(str(tmp_path / "bad.csv"), "--out", str(tmp_path / "t.png"))
@@ -153,3 +154,13 @@ def test_compare_methods_bad_input_is_one_line_and_status_2(tmp_path):
         done = _run(*args, script="compare_methods.py")
         err = done.stderr.strip().splitlines()
         assert done.returncode == 2 and len(err) == 1 and message in err[0], done.stderr
+
+
+def test_chosen_methods_keeps_the_wanted_order_or_every_method_and_names_the_missing():
+    available = ["GT", "Ours", "GC", "Ours"]
+    assert chosen_methods(available, None) == ["GT", "Ours", "GC"]
+    assert chosen_methods(available, []) == ["GT", "Ours", "GC"]
+    assert chosen_methods(available, ["GC", "GT", "GC"]) == ["GC", "GT"]
+    message = r"^--method: A; B: not among the methods \(GT; Ours; GC\)$"
+    with pytest.raises(ValueError, match=message):
+        chosen_methods(available, ["A", "Ours", "B"])

@@ -303,7 +303,7 @@ def test_sim_noise_rejects_bad_shifts_and_a_folder_that_is_not_an_evaluation(ful
     for argv, message in (
         ([str(out), "--shifts", "-1"], "--shifts must be millimetres"),
         ([str(out), "--shifts", "a,b"], "--shifts must be comma-separated"),
-        ([str(out), "--method", "nobody"], "--method: not in"),
+        ([str(out), "--method", "nobody"], "nobody: not among the methods (GT; gc; ours)"),
         ([str(tmp_path)], "not an eval.py summary"),
     ):
         done = subprocess.run(
