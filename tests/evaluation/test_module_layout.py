@@ -1,5 +1,5 @@
 """The evaluation modules import each other in one direction only (scenes and records first,
-then report, then run), and a record's CSV columns hold exactly the fields of GraspMetrics."""
+then report, then run and holding), and a record's CSV columns hold exactly the fields of GraspMetrics."""
 
 import ast
 import dataclasses
@@ -17,7 +17,7 @@ ALLOWED = {
     "run": {"scenes", "records", "report"},
     "benchmark": set(),
     "denoiser": set(),
-    "holding": set(),
+    "holding": {"report"},
 }
 
 
