@@ -2,7 +2,7 @@
 evaluation's grasps simulated again with the hand shifted rigidly.
 
     python scripts/diagnose_sim_noise.py EVAL_DIR [--method NAME ...] [--shifts 0.5,1,3]
-        [--every 1] [--seed 0] [--workers 2] [--out shifts.csv]
+        [--every 1] [--seed 0] [--workers 2] [--out shifts.csv] [--plot shifts.png]
 
 EVAL_DIR is an ``scripts/eval.py`` output folder of a dataset split (its ``grasps.csv`` and
 ``summary.json``; the dataset must be on disk). For each method (every one in the CSV unless
@@ -19,7 +19,8 @@ shift it prints the mean displacement, the share of grasps that keep the object 
 the rank correlation of each grasp's displacement with its unshifted one, the share of grasps
 whose verdict (kept or not) is unchanged, and the share of the kept ones still kept
 (``s2hgrasp.evaluation.holding.shift_agreement``). ``--out`` writes every simulated grasp
-(method, scene, shift, direction, displacement) to a CSV.
+(method, scene, shift, direction, displacement) to a CSV; ``--plot`` draws each grasp's
+displacement before against after, one panel per method (``s2hgrasp.viz.sim_noise``).
 
 A shift of a millimetre is well inside what a generator that sees one view can know of the
 object's surface; where it changes whether a grasp holds, no ranking of grasps by an estimate
@@ -63,6 +64,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seed", type=int, default=0, help="seed of the shift directions")
     p.add_argument("--workers", type=int, default=2, help="simulation processes (default 2)")
     p.add_argument("--out", help="CSV of every simulated grasp (optional)")
+    p.add_argument("--plot", help="PNG of each grasp's displacement before and after (optional)")
     args = p.parse_args(argv)
     csv_path = check_eval_csv(args.eval_dir)
     root = csv_path.parent
@@ -71,8 +73,9 @@ def main(argv: list[str] | None = None) -> int:
         fail(f"--every must be >= 1, got {args.every}")
     if args.workers < 0:
         fail(f"--workers must be >= 0, got {args.workers}")
-    if args.out:
-        check_writable_dir(Path(args.out).parent, what="--out")
+    for name, value in (("--out", args.out), ("--plot", args.plot)):
+        if value:
+            check_writable_dir(Path(value).parent, what=name)
     scenes = check_eval_dataset(root)
 
     import numpy as np
@@ -166,6 +169,15 @@ def main(argv: list[str] | None = None) -> int:
                 f"{100 * a.held_after:.1f} | {a.rank_correlation:+.2f} | "
                 f"{100 * a.agreement:.1f} | {still} |"
             )
+    if args.plot:
+        from s2hgrasp.viz.sim_noise import plot_shift_scatter
+
+        plot_shift_scatter(
+            before={m: base[methods_of == m] for m in methods},
+            after={m: {mm: shifted[mm][methods_of == m] for mm in shifts} for m in methods},
+            path=args.plot,
+        )
+        print(f"\nwrote {args.plot}")
     if args.out:
         lines = [",".join(OUT_COLUMNS)]
         for row in out_rows:

@@ -260,11 +260,13 @@ def test_sim_noise_shifted_hands_score_alike_independently(
     table = tmp_path / "shifts.csv"
     done = subprocess.run(
         [sys.executable, str(REPO / "scripts" / "diagnose_sim_noise.py"), str(out), "--method",
-         "ours", "--shifts", "1,4", "--workers", "0", "--out", str(table)],
+         "ours", "--shifts", "1,4", "--workers", "0", "--out", str(table), "--plot",
+         str(tmp_path / "shifts.png")],
         capture_output=True, text=True, timeout=300,
     )  # fmt: skip
     assert done.returncode == 0, done.stderr
     assert "re-simulated as recorded:" in done.stdout
+    assert (tmp_path / "shifts.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     first = [r for r in read_records_csv(out / "grasps.csv") if r.method == "ours" and r.grasp == 0]
     with torch.no_grad():
         H = torch.from_numpy(np.stack([r.hand for r in first]))
