@@ -14,7 +14,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from s2hgrasp.io import atomic_path
+from s2hgrasp.viz import save_figure
 
 _SKIP = {"kind", "epoch", "step", "time_s", "samples_per_s"}
 
@@ -79,7 +79,5 @@ def plot_training_curves(
     if title:
         fig.suptitle(title, fontsize=10)
     fig.tight_layout()
-    with atomic_path(out_path) as tmp:
-        fig.savefig(tmp, dpi=110)
-    plt.close(fig)
+    save_figure(fig, out_path, dpi=110)
     return panels

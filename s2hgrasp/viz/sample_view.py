@@ -21,9 +21,9 @@ import torch  # noqa: E402
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection  # noqa: E402
 
 from s2hgrasp.data.dataset import S2HGDataset, Sample  # noqa: E402
-from s2hgrasp.io import atomic_path  # noqa: E402
 from s2hgrasp.scenes.cameras import CameraIntrinsics  # noqa: E402
 from s2hgrasp.scenes.raycast import SceneRaycaster  # noqa: E402
+from s2hgrasp.viz import save_figure  # noqa: E402
 
 __all__ = ["SamplePicture", "render_sample_pictures", "sample_depth", "sample_figure"]
 
@@ -159,9 +159,6 @@ def render_sample_pictures(
             depth=depth,
             title=f"sample {i}: {s.object_id}, pose {s.pose_id}, view {s.view_id}",
         )
-        path = Path(out_dir) / f"sample_{i:06d}.png"
-        with atomic_path(path) as tmp:
-            fig.savefig(tmp, dpi=90)
-        plt.close(fig)
+        path = save_figure(fig, Path(out_dir) / f"sample_{i:06d}.png", dpi=90)
         out.append(SamplePicture(index=i, path=path))
     return out

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from s2hgrasp.io import atomic_path
+from s2hgrasp.viz import save_figure
 
 __all__ = ["plot_shift_scatter"]
 
@@ -69,8 +69,4 @@ def plot_shift_scatter(
         if after.get(method):
             ax.legend(fontsize=8, loc="lower right", title="shift", title_fontsize=8)
     fig.tight_layout()
-    path = Path(path)
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png")
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)

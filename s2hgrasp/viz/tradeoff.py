@@ -14,7 +14,7 @@ import math
 from pathlib import Path
 from typing import Any
 
-from s2hgrasp.io import atomic_path
+from s2hgrasp.viz import save_figure
 
 __all__ = ["plot_tradeoff"]
 
@@ -85,8 +85,4 @@ def plot_tradeoff(
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="best")
     fig.tight_layout()
-    path = Path(path)
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png")
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
