@@ -31,6 +31,8 @@ never an input of a generator. Bad input exits with status 2 and one line on std
 from __future__ import annotations
 
 import argparse
+import csv
+import io
 from pathlib import Path
 
 from s2hgrasp.cli import (
@@ -130,18 +132,10 @@ def main(argv: list[str] | None = None) -> int:
     recorded = np.array([r.metrics.displacement_cm for r in records], dtype=np.float64)
     base = simulate(vertices)
     rng = np.random.default_rng(args.seed)
-    shifted = {}
-    out_rows = [
-        (r.method, r.scene, r.object_id, 0.0, 0.0, 0.0, 0.0, d)
-        for r, d in zip(records, base, strict=True)
-    ]
+    directions, shifted = {0.0: np.zeros((len(records), 3))}, {0.0: base}
     for mm in shifts:
-        d = random_directions(len(records), rng)
-        shifted[mm] = simulate(vertices + d[:, None, :] * (mm * 1e-3))
-        out_rows += [
-            (r.method, r.scene, r.object_id, mm, *map(float, dk), x)
-            for r, dk, x in zip(records, d, shifted[mm], strict=True)
-        ]
+        directions[mm] = random_directions(len(records), rng)
+        shifted[mm] = simulate(vertices + directions[mm][:, None, :] * (mm * 1e-3))
 
     print(f"{root}: first grasps of {len(loaded)} scenes")
     print(
@@ -156,10 +150,9 @@ def main(argv: list[str] | None = None) -> int:
     methods_of = np.array([r.method for r in records])
     for method in methods:
         k = methods_of == method
-        a = shift_agreement(base[k], base[k])
         print(
             f"| {method} | 0 | {int(k.sum())} | {base[k].mean():.2f} | "
-            f"{100 * a.held_before:.1f} | – | – | – |"
+            f"{100 * np.mean(base[k] < HELD_CM):.1f} | – | – | – |"
         )
         for mm in shifts:
             a = shift_agreement(base[k], shifted[mm][k])
@@ -179,14 +172,16 @@ def main(argv: list[str] | None = None) -> int:
         )
         print(f"\nwrote {args.plot}")
     if args.out:
-        lines = [",".join(OUT_COLUMNS)]
-        for row in out_rows:
-            m, scene, obj, mm, dx, dy, dz, disp = row
-            name = '"' + m.replace('"', '""') + '"'
-            lines.append(
-                f"{name},{scene},{obj},{mm:g},{dx:.17g},{dy:.17g},{dz:.17g},{float(disp):.17g}"
-            )
-        atomic_write_text(args.out, "\n".join(lines) + "\n")
+        buf = io.StringIO()
+        writer = csv.writer(buf, lineterminator="\n")
+        writer.writerow(OUT_COLUMNS)
+        for mm, d in directions.items():
+            for r, dk, x in zip(records, d, shifted[mm], strict=True):
+                writer.writerow(
+                    [r.method, r.scene, r.object_id, f"{mm:g}", *(repr(float(c)) for c in dk),
+                     repr(float(x))]
+                )  # fmt: skip
+        atomic_write_text(args.out, buf.getvalue())
         print(f"\nwrote {args.out}")
     return 0
 

@@ -347,8 +347,8 @@ def open_scene_set(description: dict[str, Any]) -> SceneSet:
 def records_scenes(scene_set: SceneSet, records: Sequence[Any]) -> dict[int, EvalScene]:
     """{scene: EvalScene} of the scenes an evaluation's records (``GraspRecord``) were drawn
     for, each checked against its records: a one-line ValueError when a record's scene is not
-    in ``scene_set`` or holds another object or view there (the set the evaluation was not
-    made on)."""
+    in ``scene_set`` or holds another object or view there (then the evaluation was made on
+    another scene set)."""
     out: dict[int, EvalScene] = {}
     for r in records:
         if r.scene not in out:
