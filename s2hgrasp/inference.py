@@ -35,7 +35,8 @@ class GraspResult:
     when off, or when the scene had too few object points); refine_steps: refinement steps run;
     nonfinite: (K,) bool, grasps whose refinement met a non-finite energy (the last finite
     sample was kept); energy_before / energy_after: (K,) float energy before and after
-    refinement (NaN without guidance).
+    refinement (NaN without guidance); holding: (K,) the holding critic's probability that the
+    grasp holds (``guidance.select == "critic"``), or None.
     """
 
     hand: np.ndarray
@@ -52,6 +53,7 @@ class GraspResult:
     nonfinite: np.ndarray | None = None
     energy_before: np.ndarray | None = None
     energy_after: np.ndarray | None = None
+    holding: np.ndarray | None = None
 
 
 def generate_grasps(
@@ -127,4 +129,5 @@ def generate_grasps(
         nonfinite=None if g is None else g.nonfinite[0].cpu().numpy(),
         energy_before=None if g is None else np1(g.energy_before),
         energy_after=None if g is None else np1(g.energy_after),
+        holding=None if g is None else np1(g.holding),
     )

@@ -21,8 +21,9 @@ The pieces:
   and closes their fingers onto the object (``GuidanceConfig.close_press``),
   and with any guidance the hands are last lifted clear of the table plane
   (``GuidanceConfig.table_clearance``). With ``guidance.best_of`` = M > 1, M × K candidates
-  per scene go through all of that and the K of least final energy are returned
-  (:func:`keep_least_energy`).
+  per scene go through all of that and the K best are returned (:func:`keep_best`): those of
+  least final energy, or with ``guidance.select = "critic"`` those the holding critic
+  (``s2hgrasp.guidance.critic``) thinks likeliest to hold.
 
 With ``guidance.mode == "none"`` the result is, seed for seed, the plain DDIM sampler's
 (a test keeps the earlier loop as its reference).
@@ -55,13 +56,14 @@ __all__ = [
     "SamplingConfig",
     "generator_refusal",
     "is_grasp_generator",
-    "keep_least_energy",
+    "keep_best",
     "make_step_sampler",
     "sample_grasps",
 ]
 
 SamplerKind = Literal["ddim", "dpmsolver++"]
 SAMPLERS: tuple[str, ...] = ("ddim", "dpmsolver++")
+SELECTIONS: tuple[str, ...] = ("energy", "critic")
 
 
 @dataclasses.dataclass
@@ -100,6 +102,8 @@ class GuidanceReport:
     drawn grasp before refinement and of the returned one (equal without refinement);
     distance: (B, K) least distance (m) of the returned hand's scored vertices to the energy's
     observed object points (not its estimate of the unseen back; 0 for a scene guidance did not
+    see), or None; holding: (B, K) the holding critic's probability that the returned hand
+    holds the object (``GuidanceConfig.select == "critic"``; NaN for a scene guidance did not
     see), or None.
     """
 
@@ -110,6 +114,7 @@ class GuidanceReport:
     energy_before: torch.Tensor
     energy_after: torch.Tensor
     distance: torch.Tensor | None = None
+    holding: torch.Tensor | None = None
 
 
 @dataclasses.dataclass
@@ -322,23 +327,30 @@ def _sample(
     model: nn.Module, *, num_grasps: int, config: SamplingConfig, **inputs: Any
 ) -> GraspSamples:
     """One network's sampling (:func:`_draw`), then, with ``guidance.best_of`` > 1, the
-    ``num_grasps`` of least final energy among ``best_of`` × ``num_grasps`` candidates."""
+    ``num_grasps`` best among ``best_of`` × ``num_grasps`` candidates (:func:`keep_best`)."""
     g = config.guidance
     if g.best_of <= 1 or g.mode == "none":
         return _draw(model, num_grasps=num_grasps, config=config, **inputs)
     out = _draw(model, num_grasps=num_grasps * g.best_of, config=config, **inputs)
-    return keep_least_energy(out, num_grasps=num_grasps, touch_distance=g.touch_distance)
+    return keep_best(out, num_grasps=num_grasps, touch_distance=g.touch_distance, by=g.select)
 
 
-def keep_least_energy(
-    samples: GraspSamples, *, num_grasps: int, touch_distance: float | None = None
+def keep_best(
+    samples: GraspSamples,
+    *,
+    num_grasps: int,
+    touch_distance: float | None = None,
+    by: str = "energy",
 ) -> GraspSamples:
-    """The ``num_grasps`` grasps of each scene with the least ``guidance.energy_after``, in
-    their drawn order. With ``touch_distance`` (m) and the report's ``distance``, grasps
-    farther than that from the object rank after all that are not. A non-finite energy ranks
-    last; ties keep the earlier grasp, so a scene guidance could not see (energy 0 or NaN
-    throughout) keeps its first ``num_grasps``. Without a guidance report, the first
-    ``num_grasps``."""
+    """The ``num_grasps`` best grasps of each scene, in their drawn order: by "energy", those of
+    the least ``guidance.energy_after``; by "critic", those of the greatest
+    ``guidance.holding`` (the holding critic's probability). With ``touch_distance`` (m) and
+    the report's ``distance``, grasps farther than that from the object rank after all that
+    are not. A non-finite score ranks last; ties keep the earlier grasp, so a scene guidance
+    could not see (energy 0 or NaN throughout) keeps its first ``num_grasps``. Without a
+    guidance report, the first ``num_grasps``."""
+    if by not in SELECTIONS:
+        raise ValueError(f"selection must be one of {', '.join(SELECTIONS)}, got {by!r}")
     report = samples.guidance
     B, M = samples.hand.shape[:2]
     if not 1 <= num_grasps <= M:
@@ -346,13 +358,19 @@ def keep_least_energy(
     if report is None:
         keep = torch.arange(num_grasps, device=samples.hand.device).expand(B, num_grasps)
     else:
-        energy = report.energy_after.detach().to(samples.hand.device)
-        energy = torch.where(torch.isfinite(energy), energy, torch.full_like(energy, math.inf))
-        order = torch.sort(energy, dim=1, stable=True).indices
+        if by == "energy":
+            key = report.energy_after
+        elif report.holding is None:  # guidance saw no scene: no critic scores, keep the first
+            key = torch.full_like(report.energy_after, math.nan)
+        else:
+            key = -report.holding
+        key = key.detach().to(samples.hand.device)
+        key = torch.where(torch.isfinite(key), key, torch.full_like(key, math.inf))
+        order = torch.sort(key, dim=1, stable=True).indices
         if touch_distance is not None and report.distance is not None:
-            # a stable sort on "away" after the energy sort: touching grasps first, each group
-            # in energy order
-            away = (report.distance.to(energy.device) > touch_distance).to(torch.uint8)
+            # a stable sort on "away" after the score sort: touching grasps first, each group
+            # in score order
+            away = (report.distance.to(key.device) > touch_distance).to(torch.uint8)
             order = order.gather(1, torch.sort(away.gather(1, order), dim=1, stable=True).indices)
         order = order[:, :num_grasps]
         keep = torch.sort(order, dim=1).values
@@ -364,6 +382,7 @@ def keep_least_energy(
             energy_before=report.energy_before[rows, keep],
             energy_after=report.energy_after[rows, keep],
             distance=None if report.distance is None else report.distance[rows, keep],
+            holding=None if report.holding is None else report.holding[rows, keep],
         )
     return dataclasses.replace(samples, hand=samples.hand[rows, keep], guidance=report)
 
@@ -492,6 +511,11 @@ def _draw(
     from s2hgrasp.guidance.guided import problem_distance
 
     distance = problem_distance(H.detach(), problem=problem)
+    holding = None
+    if g.select == "critic":
+        from s2hgrasp.guidance.critic import holding_probability
+
+        holding = holding_probability(H.detach(), problem=problem, critic=g.critic)
     report = GuidanceReport(
         mode=mode,
         guided=problem.active.clone(),
@@ -500,6 +524,7 @@ def _draw(
         energy_before=before.detach(),
         energy_after=after.detach(),
         distance=distance,
+        holding=holding,
     )
     return dataclasses.replace(out, hand=H.detach(), guidance=report)
 

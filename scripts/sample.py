@@ -3,7 +3,8 @@
     python scripts/sample.py --input FILE [--checkpoint CKPT] [--num K] --out DIR
         [--intrinsics fx,fy,cx,cy | --intrinsics camera.json] [--units mm]
         [--guidance none|guided|refined] [--sampler ddim|dpmsolver++] [--steps S] [--eta E]
-        [--repulsion W] [--best-of M] [--seed N] [--config sample.yaml] [--overwrite]
+        [--repulsion W] [--best-of M] [--select energy|critic] [--seed N]
+        [--config sample.yaml] [--overwrite]
         [key=value ...]
 
 Every checkpoint that generates grasps works (S2HGrasp, GraspCVAE, PCN + GC, PCN + DG); a PCN
@@ -14,7 +15,10 @@ deterministic steps; larger: more noise injected per step). --repulsion W (defau
 guidance guided or refined) adds a repulsive kernel between the K grasps (wrists within a few cm
 and orientations within about 30° push apart), so they spread over different grasps.
 --best-of M (default 1; with guidance guided or refined) draws M × K candidates and keeps the K
-of least physics energy after guidance and refinement, at M times the sampling time.
+of least physics energy after guidance and refinement, at M times the sampling time; with
+--select critic it keeps the K that the shipped holding critic (a network trained on simulated
+grasps, which reads the hand and the observed object points) thinks likeliest to hold the
+object, and grasps.json gives each grasp's probability (``refinement.holding``).
 
 FILE: a cloud (.ply, .pcd, .xyz, .npy, .npz) in camera-frame metres (OpenCV axes), or a depth
 image (16-bit .png in mm, .npy in m) with --intrinsics. ``key=value`` overrides reach every
@@ -77,7 +81,12 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--best-of",
         type=int,
-        help="draw this many candidates per grasp, keep the least-energy ones (default 1)",
+        help="draw this many candidates per grasp, keep the best ones (default 1)",
+    )
+    parser.add_argument(
+        "--select",
+        choices=("energy", "critic"),
+        help="how --best-of ranks: least energy (default) or the holding critic",
     )
     parser.add_argument("--seed", type=int, help="sampling seed (default 0)")
     parser.add_argument("--config", help="YAML file of SampleConfig fields")
@@ -172,6 +181,8 @@ def main(argv: list[str] | None = None) -> int:
         cfg.sampling.guidance.weights.repulsion = args.repulsion
     if args.best_of is not None:
         cfg.sampling.guidance.best_of = args.best_of
+    if args.select is not None:
+        cfg.sampling.guidance.select = args.select
     done = sample_capture(
         input_path=args.input,
         out_dir=args.out,
@@ -202,6 +213,8 @@ def main(argv: list[str] | None = None) -> int:
             f"{float(g.energy_after.mean()):.4f}"
             + (f"; {flagged} grasp(s) stopped at a non-finite energy" if flagged else "")
         )
+    if g.holding is not None:
+        print("holding critic, probability per grasp: " + " ".join(f"{p:.2f}" for p in g.holding))
     div = done.record.get("per_cloud_diversity")
     if div is not None:
         print(

@@ -23,7 +23,7 @@ from s2hgrasp.engine.checkpoint import TrainState, save_checkpoint
 from s2hgrasp.engine.config import TrainConfig
 from s2hgrasp.models.s2hgrasp_net import S2HGraspConfig, build_model
 from s2hgrasp.models.synthetic import tiny_model_config
-from s2hgrasp.pretrained import EDM_CHECKPOINT, SHIPPED_CHECKPOINT
+from s2hgrasp.pretrained import EDM_CHECKPOINT, HOLDING_CRITIC, SHIPPED_CHECKPOINT
 from s2hgrasp.sampling import SamplingConfig
 
 REPO = Path(__file__).parents[1]
@@ -392,3 +392,34 @@ def test_near_copies_of_the_default_model_point_to_the_second_model(script):
     assert script._copies_hint(3, 8, None) is None  # different enough
     assert script._copies_hint(1, 3, None) is None  # too few grasps to say
     assert script._copies_hint(1, 8, "mine.pt") is None  # the user chose the model
+
+
+@pytest.mark.skipif(
+    not (SHIPPED_CHECKPOINT.is_file() and HOLDING_CRITIC.is_file()),
+    reason="needs the shipped model and holding critic",
+)
+def test_select_critic_reports_each_grasps_probability_and_keeps_the_likeliest(tmp_path):
+    """--best-of 2 --select critic on the example: the grasps are, of the 2K candidates that
+    ``--best-of 1`` with K = 2 × 4 draws (the same draws), the K the critic scores highest,
+    and grasps.json gives each one's probability."""
+    from s2hgrasp.capture.pipeline import load_sampling_model
+    from s2hgrasp.config import load_config
+
+    model = load_sampling_model(SHIPPED_CHECKPOINT)
+    every = sample_capture(
+        input_path=EXAMPLE, out_dir=tmp_path / "all", model=model,
+        config=load_config(SampleConfig, None, ("num=8", "sampling.guidance.select=critic")),
+    )  # fmt: skip
+    best = sample_capture(
+        input_path=EXAMPLE, out_dir=tmp_path / "best", model=model,
+        config=load_config(SampleConfig, None, ("num=4", "sampling.guidance.best_of=2",
+                                                "sampling.guidance.select=critic")),
+    )  # fmt: skip
+    p_all = [
+        g["refinement"]["holding"] for g in json.loads(every.grasps_json.read_text())["grasps"]
+    ]
+    p_best = [
+        g["refinement"]["holding"] for g in json.loads(best.grasps_json.read_text())["grasps"]
+    ]
+    assert all(0.0 <= p <= 1.0 for p in p_all) and len(set(p_all)) > 1, p_all
+    assert sorted(p_best) == pytest.approx(sorted(p_all)[-4:], abs=1e-6)

@@ -194,15 +194,19 @@ def _finite_or_none(x: np.ndarray | None, k: int) -> float | None:
 
 def _refinement(grasps: GraspResult, k: int) -> dict[str, Any] | None:
     """Grasp k's refinement record (None when guidance was off): steps run, whether a
-    non-finite energy stopped it (the last finite sample was kept), energy before and after."""
+    non-finite energy stopped it (the last finite sample was kept), energy before and after,
+    and with ``guidance.select: critic`` the holding critic's probability that it holds."""
     if grasps.nonfinite is None:
         return None
-    return {
+    out: dict[str, Any] = {
         "steps": grasps.refine_steps,
         "nonfinite": bool(grasps.nonfinite[k]),
         "energy_before": _finite_or_none(grasps.energy_before, k),
         "energy_after": _finite_or_none(grasps.energy_after, k),
     }
+    if grasps.holding is not None:
+        out["holding"] = _finite_or_none(grasps.holding, k)
+    return out
 
 
 def _write_obj(path: Path, vertices: np.ndarray, faces: np.ndarray) -> None:

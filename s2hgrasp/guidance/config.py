@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from pathlib import Path
 from typing import Literal
 
 from s2hgrasp.guidance.energy import EnergyWeights
@@ -119,6 +120,12 @@ class GuidanceConfig:
     only the mirrored or completed back touches a guess). 1: no selection. Sampling
     costs ``best_of`` times as much. With mode "none" there is no energy to rank by and nothing
     is selected.
+    select: how ``best_of`` chooses: "energy" (the least final energy, as above) or "critic"
+    (the greatest probability of holding by the learned holding critic,
+    :mod:`s2hgrasp.guidance.critic`; the ``touch_distance`` rule applies first either way).
+    With "critic" every returned grasp's probability is also reported (``holding`` in
+    ``sample.py``'s JSON), ``best_of`` 1 included. critic: the critic's file (None: the
+    shipped one, :data:`s2hgrasp.pretrained.HOLDING_CRITIC`).
     close_press: metres or None; after refinement each finger and the thumb close (bend at all
     their joints) until they press this far into the energy's object, by at most
     ``close_max_bend`` radians (:func:`s2hgrasp.guidance.guided.close_fingers`); None: off.
@@ -147,6 +154,8 @@ class GuidanceConfig:
     mirror_centre: str = "view"
     best_of: int = 1
     touch_distance: float = 0.005
+    select: str = "energy"
+    critic: str | None = None
     close_press: float | None = 0.0015
     close_max_bend: float = 1.0
 
@@ -189,6 +198,10 @@ class GuidanceConfig:
                 f"guidance weights.squeeze must be in [0, pull_radius = {w.pull_radius}) m, got "
                 f"{w.squeeze}"
             )
+        if self.select not in ("energy", "critic"):
+            raise ValueError(f"guidance select must be energy or critic, got {self.select!r}")
+        if self.select == "critic" and self.critic is not None and not Path(self.critic).is_file():
+            raise ValueError(f"guidance critic {self.critic}: no such file")
         if self.inside not in ("winding", "both", "nearest"):
             raise ValueError(
                 f"guidance inside must be winding, both or nearest, got {self.inside!r}"

@@ -745,3 +745,60 @@ def test_without_diversity_samples_sampling_is_as_before(checkpoints, tiny_root)
     assert s.num_clouds == 0 and np.isnan(s.cloud_distinct) and np.isnan(s.cloud_wrist_spread_cm)
     table = table_markdown({"ours": s})
     assert "|  | Distinct grasps (2 cm / 30°) ↑ | – |" in table
+
+
+def test_train_critic_labels_by_simulation_fits_resumes_and_rejects_bad_input(
+    tiny_root, checkpoints, mesh_folder, hand, tmp_path
+):
+    """train_critic.py on the tiny dataset: the candidates it wrote are the refined draws of
+    the training scenes, each labelled by the protocol's simulation (checked with score_grasp
+    on a mesh loaded and placed independently); the critic it saved loads and its JSON holds
+    one history entry per epoch; a second run reuses the candidates; bad input is one line."""
+    script = str(REPO / "scripts" / "train_critic.py")
+    out = tmp_path / "critic"
+    argv = [sys.executable, script, "--data", str(tiny_root), "--checkpoint", str(checkpoints[1]),
+            "--scenes", "4", "--grasps", "2", "--epochs", "2", "--workers", "0", "--threads", "1",
+            "--out", str(out)]  # fmt: skip
+    done = subprocess.run(argv, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr
+    chunk = out / "candidates" / "chunk_0000.npz"
+    data = dict(np.load(chunk))
+    assert len(data["scene"]) == 4 * 2 and sorted(set(data["grasp"].tolist())) == [0, 1]
+    meshes = {o.object_id: o for o in load_mesh_folder(mesh_folder)}
+    scenes = DatasetScenes(root=tiny_root, split="view", subset="train", max_scenes=4)
+    # One batch in the order of the file, as evaluation builds them (the simulation can turn
+    # on float rounding; see diagnose_sim_noise.py).
+    with torch.no_grad():
+        verts = hand.forward_vector(torch.from_numpy(data["hand"])).vertices.double().numpy()
+    for j in (0, 5):
+        s = scenes.scene(int(data["scene"][j]))
+        assert s.object_id == data["object_id"][j]
+        m = score_grasp(
+            hand_vertices=verts[j],
+            hand_faces=hand.faces.numpy(),
+            obj=meshes[s.object_id],
+            plane=s.table_plane,
+            object_pose=s.object_pose,
+            metrics=("displacement",),
+        )
+        assert data["displacement"][j] == pytest.approx(m.displacement_cm, abs=1e-5)
+    from s2hgrasp.guidance.critic import load_critic
+
+    critic = load_critic(out / "critic.pt")
+    info = json.loads((out / "critic.json").read_text())
+    assert len(info["history"]) == 2 and info["grasps"] == 8
+    assert critic.info["held_out_objects"] == info["held_out_objects"]
+    assert (out / "critic_training.png").read_bytes()[:4] == b"\x89PNG"
+    stamp = chunk.stat().st_mtime_ns
+    again = subprocess.run(argv, capture_output=True, text=True, timeout=600)
+    assert again.returncode == 0, again.stderr
+    assert chunk.stat().st_mtime_ns == stamp  # resumed: the candidates were not drawn again
+    for bad, message in (
+        (["--data", str(tmp_path / "nowhere")], "does not exist"),
+        (["--data", str(tiny_root), "--scenes", "1"], "--scenes must be >= 2"),
+        (["--data", str(tiny_root), "--guidance-set", "select=luck"], "--guidance-set"),
+    ):
+        done = subprocess.run([sys.executable, script, *bad, "--out", str(tmp_path / "x")],
+                              capture_output=True, text=True, timeout=120)  # fmt: skip
+        assert done.returncode == 2 and len(done.stderr.strip().splitlines()) == 1, done.stderr
+        assert message in done.stderr, done.stderr

@@ -1,5 +1,6 @@
 """The evaluation modules import each other in one direction only (scenes and records first,
-then report, then run and holding), and a record's CSV columns hold exactly the fields of GraspMetrics."""
+then report, then run and holding), and a record's CSV columns hold exactly the fields of
+GraspMetrics."""
 
 import ast
 import dataclasses

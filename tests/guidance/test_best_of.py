@@ -1,4 +1,4 @@
-"""Selection among candidates (``GuidanceConfig.best_of``, ``s2hgrasp.sampling.keep_least_energy``):
+"""Selection among candidates (``GuidanceConfig.best_of``, ``s2hgrasp.sampling.keep_best``):
 the returned grasps are the least-energy ones of the very draws a larger request returns."""
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ from s2hgrasp.sampling import (
     GraspSamples,
     GuidanceReport,
     SamplingConfig,
-    keep_least_energy,
+    keep_best,
     sample_grasps,
 )
 
@@ -82,14 +82,12 @@ def test_a_grasp_away_from_the_object_ranks_after_every_touching_one():
     report = dataclasses.replace(
         _report([0.0, 5.0, 1.0, 2.0]), distance=torch.tensor([[0.2, 0.001, 0.0, 0.004]])
     )
-    out = keep_least_energy(
-        GraspSamples(hand=hand, guidance=report), num_grasps=2, touch_distance=0.005
-    )
+    out = keep_best(GraspSamples(hand=hand, guidance=report), num_grasps=2, touch_distance=0.005)
     assert out.hand[0, :, 0].tolist() == [
         2.0,
         3.0,
     ]  # grasp 0 has the least energy but is 20 cm away
-    plain = keep_least_energy(GraspSamples(hand=hand, guidance=report), num_grasps=2)
+    plain = keep_best(GraspSamples(hand=hand, guidance=report), num_grasps=2)
     assert plain.hand[0, :, 0].tolist() == [0.0, 2.0]
 
 
@@ -118,28 +116,70 @@ def _report(energy):
     )
 
 
-def test_keep_least_energy_ranks_nonfinite_last_and_keeps_drawn_order():
+def test_keep_best_ranks_nonfinite_last_and_keeps_drawn_order():
     hand = torch.arange(5, dtype=torch.float32)[None, :, None].expand(1, 5, 61).clone()
-    out = keep_least_energy(
+    out = keep_best(
         GraspSamples(hand=hand, guidance=_report([float("nan"), 3.0, 1.0, float("inf"), 2.0])),
         num_grasps=3,
     )
     assert out.hand[0, :, 0].tolist() == [1.0, 2.0, 4.0]  # energies 3, 1, 2, in drawn order
     assert out.guidance.energy_after[0].tolist() == [3.0, 1.0, 2.0]
     # ties (a scene guidance did not see: energy 0 throughout) keep the first grasps
-    tied = keep_least_energy(GraspSamples(hand=hand, guidance=_report([0.0] * 5)), num_grasps=2)
+    tied = keep_best(GraspSamples(hand=hand, guidance=_report([0.0] * 5)), num_grasps=2)
     assert tied.hand[0, :, 0].tolist() == [0.0, 1.0]
     # the nonfinite flags travel with their grasps
-    worst = keep_least_energy(
-        GraspSamples(hand=hand, guidance=_report([float("nan")] * 5)), num_grasps=2
-    )
+    worst = keep_best(GraspSamples(hand=hand, guidance=_report([float("nan")] * 5)), num_grasps=2)
     assert worst.guidance.nonfinite.tolist() == [[True, True]]
     with pytest.raises(ValueError, match="num_grasps"):
-        keep_least_energy(GraspSamples(hand=hand), num_grasps=6)
-    assert torch.equal(keep_least_energy(GraspSamples(hand=hand), num_grasps=2).hand, hand[:, :2])
+        keep_best(GraspSamples(hand=hand), num_grasps=6)
+    assert torch.equal(keep_best(GraspSamples(hand=hand), num_grasps=2).hand, hand[:, :2])
 
 
 @pytest.mark.parametrize("bad", [0, -1, 1.5, True])
 def test_best_of_must_be_a_positive_integer(bad):
     with pytest.raises(ValueError, match="best_of"):
         GuidanceConfig(best_of=bad).validate()
+
+
+@pytest.fixture(scope="module")
+def critic_file(tmp_path_factory, net):
+    from s2hgrasp.guidance.critic import HoldingCritic, critic_hand_ids, save_critic
+
+    torch.manual_seed(5)
+    critic = HoldingCritic(critic_hand_ids(net.hand, 64), hidden=16, embed=4)
+    return save_critic(critic, tmp_path_factory.mktemp("critic") / "c.pt", info={})
+
+
+def test_select_critic_returns_the_likeliest_to_hold_of_the_same_candidates(
+    net, batch, critic_file
+):
+    every = _draw(net, batch, num=3 * K, select="critic", critic=str(critic_file))
+    best = _draw(net, batch, num=K, best_of=3, select="critic", critic=str(critic_file))
+    p, dist = every.guidance.holding, every.guidance.distance
+    assert p.shape == (2, 3 * K) and bool(((p >= 0) & (p <= 1)).all())
+    touch = GuidanceConfig().touch_distance
+    for b in range(2):
+        ranked = sorted(range(3 * K), key=lambda i: (float(dist[b, i]) > touch, -float(p[b, i]), i))
+        keep = sorted(ranked[:K])
+        assert torch.equal(best.hand[b], every.hand[b, keep])
+        # a hand's probability depends on that hand and the cloud, not on the other candidates
+        torch.testing.assert_close(best.guidance.holding[b], p[b, keep])
+    energy_pick = _draw(net, batch, num=K, best_of=3)
+    assert not torch.equal(best.hand, every.hand[:, :K])
+    assert not torch.equal(best.hand, energy_pick.hand)  # not the energy's choice either
+
+
+def test_keep_best_by_critic_and_without_scores():
+    hand = torch.arange(4, dtype=torch.float32)[None, :, None].expand(1, 4, 61).clone()
+    report = dataclasses.replace(
+        _report([0.0, 5.0, 1.0, 2.0]), holding=torch.tensor([[0.1, 0.9, float("nan"), 0.5]])
+    )
+    out = keep_best(GraspSamples(hand=hand, guidance=report), num_grasps=2, by="critic")
+    assert out.hand[0, :, 0].tolist() == [1.0, 3.0]  # the two likeliest, NaN last
+    assert out.guidance.holding[0].tolist() == pytest.approx([0.9, 0.5])
+    unscored = keep_best(
+        GraspSamples(hand=hand, guidance=_report([0.0] * 4)), num_grasps=2, by="critic"
+    )
+    assert unscored.hand[0, :, 0].tolist() == [0.0, 1.0]  # no scores: the first drawn
+    with pytest.raises(ValueError, match="selection must be one of"):
+        keep_best(GraspSamples(hand=hand, guidance=report), num_grasps=2, by="luck")
