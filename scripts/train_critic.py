@@ -11,7 +11,8 @@
    on top), exactly as ``scripts/eval.py CKPT@refined`` would, and every grasp is simulated
    against the scene's true mesh (``s2hgrasp.metrics``: displacement, depth, contact). They are
    written to ``OUT/candidates/`` in chunks of 128 scenes, each under a temporary name first;
-   a killed run resumes at the first missing chunk.
+   a killed run resumes at the first missing chunk (and refuses candidates drawn with other
+   settings: data, split, scenes, grasps, checkpoint, seed, guidance).
 2. Fit: ``s2hgrasp.guidance.critic.HoldingCritic`` learns "the object moved less than 2 cm"
    from the hand and the observed object points only (never the mesh). A sixth of the objects
    (seeded) are held out as validation; the table printed per 5 epochs gives the loss and the
@@ -117,6 +118,23 @@ def main(argv: list[str] | None = None) -> int:
         seed=args.seed,
         progress=False,
     )
+    settings = {
+        "data": str(Path(args.data).resolve()),
+        "split": args.split,
+        "scenes": args.scenes,
+        "grasps": args.grasps,
+        "checkpoint": str(ckpt.resolve()),
+        "seed": args.seed,
+        "guidance": config_to_dict(guidance),
+    }
+    stamp = cand / "settings.json"
+    if stamp.is_file():
+        if json.loads(stamp.read_text()) != json.loads(json.dumps(settings)):
+            fail(f"{cand} holds candidates drawn with other settings; use another --out")
+    else:
+        tmp = stamp.with_name(stamp.name + ".tmp")
+        tmp.write_text(json.dumps(settings, indent=2))
+        tmp.replace(stamp)
     per_chunk = max(1, CHUNK_SCENES // options.batch_size)
     batch_ids = list(range((len(scene_set) + options.batch_size - 1) // options.batch_size))
     chunks = [batch_ids[i : i + per_chunk] for i in range(0, len(batch_ids), per_chunk)]

@@ -793,6 +793,8 @@ def test_train_critic_labels_by_simulation_fits_resumes_and_rejects_bad_input(
     again = subprocess.run(argv, capture_output=True, text=True, timeout=600)
     assert again.returncode == 0, again.stderr
     assert chunk.stat().st_mtime_ns == stamp  # resumed: the candidates were not drawn again
+    other = subprocess.run([*argv, "--grasps", "3"], capture_output=True, text=True, timeout=120)
+    assert other.returncode == 2 and "drawn with other settings" in other.stderr, other.stderr
     for bad, message in (
         (["--data", str(tmp_path / "nowhere")], "does not exist"),
         (["--data", str(tiny_root), "--scenes", "1"], "--scenes must be >= 2"),
