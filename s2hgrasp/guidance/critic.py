@@ -386,7 +386,8 @@ def holding_probability(H: Tensor, *, problem: Any, critic: str | Path | None) -
     H: (B, K, 61) camera-frame hands; problem: the batch's
     :class:`s2hgrasp.guidance.guided.GuidanceProblem` (its observed object points and table
     plane: the cloud alone); critic: a critic file or None (the shipped one). The object points
-    are picked with a fixed seed, so a hand's probability depends on its inputs only."""
+    are picked by one generator seeded once per batch, scene after scene, so a hand's
+    probability depends on the batch's clouds and on no random state of the caller."""
     B, K = H.shape[:2]
     model = cached_critic(critic, H.device)
     out = torch.full((B, K), float("nan"), device=H.device)
