@@ -89,7 +89,6 @@ def main(argv: list[str] | None = None) -> int:
     )
     from s2hgrasp.pretrained import SHIPPED_CHECKPOINT
     from s2hgrasp.sampling import SamplingConfig
-    from s2hgrasp.viz import save_figure
 
     torch.set_num_threads(args.threads)
     out = Path(args.out)
@@ -105,19 +104,6 @@ def main(argv: list[str] | None = None) -> int:
         guidance.validate()
     except (TypeError, ValueError, KeyError) as err:
         fail(f"--guidance-set: {err}")
-    model, _ = load_generator(ckpt)
-    scene_set = DatasetScenes(
-        root=args.data, split=args.split, subset="train", max_scenes=args.scenes
-    )
-    options = EvalOptions(
-        samples=args.grasps,
-        diversity_samples=0,
-        sampling=SamplingConfig(sampler="dpmsolver++", steps=10, guidance=guidance),
-        metrics=("displacement", "penetration_depth", "contact"),
-        workers=args.workers,
-        seed=args.seed,
-        progress=False,
-    )
     settings = {
         "data": str(Path(args.data).resolve()),
         "split": args.split,
@@ -135,6 +121,19 @@ def main(argv: list[str] | None = None) -> int:
         tmp = stamp.with_name(stamp.name + ".tmp")
         tmp.write_text(json.dumps(settings, indent=2))
         tmp.replace(stamp)
+    model, _ = load_generator(ckpt)
+    scene_set = DatasetScenes(
+        root=args.data, split=args.split, subset="train", max_scenes=args.scenes
+    )
+    options = EvalOptions(
+        samples=args.grasps,
+        diversity_samples=0,
+        sampling=SamplingConfig(sampler="dpmsolver++", steps=10, guidance=guidance),
+        metrics=("displacement", "penetration_depth", "contact"),
+        workers=args.workers,
+        seed=args.seed,
+        progress=False,
+    )
     per_chunk = max(1, CHUNK_SCENES // options.batch_size)
     batch_ids = list(range((len(scene_set) + options.batch_size - 1) // options.batch_size))
     chunks = [batch_ids[i : i + per_chunk] for i in range(0, len(batch_ids), per_chunk)]
@@ -256,7 +255,7 @@ def main(argv: list[str] | None = None) -> int:
     tmp = out / "critic.json.tmp"
     tmp.write_text(json.dumps(info, indent=2))
     tmp.replace(out / "critic.json")
-    _plot(history, out / "critic_training.png", save_figure)
+    _plot(history, out / "critic_training.png")
     print(f"wrote {out / 'critic.pt'}" + (f" and {args.export}" if args.export else ""))
     return 0
 
@@ -279,8 +278,10 @@ def _load_chunks(paths: list[Path]) -> dict:
     return out
 
 
-def _plot(history: list[dict[str, float]], path: Path, save_figure) -> None:
+def _plot(history: list[dict[str, float]], path: Path) -> None:
     import matplotlib.pyplot as plt
+
+    from s2hgrasp.viz import save_figure
 
     fig, (a, b) = plt.subplots(1, 2, figsize=(9, 3.4))
     ep = [h["epoch"] for h in history]
