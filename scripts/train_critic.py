@@ -52,6 +52,13 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="runs/critic", help="output folder (resumes there)")
     p.add_argument("--export", help="also write the critic here")
     p.add_argument(
+        "--max-depth",
+        type=float,
+        metavar="CM",
+        help="label a grasp held only if it also penetrates the true object less than this "
+        "(cm; default: any depth)",
+    )
+    p.add_argument(
         "--guidance-set",
         action="append",
         default=[],
@@ -66,6 +73,8 @@ def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     if args.scenes < 2 or args.grasps < 1 or args.epochs < 1:
         fail("--scenes must be >= 2, --grasps and --epochs >= 1")
+    if args.max_depth is not None and not args.max_depth > 0:
+        fail(f"--max-depth must be > 0 cm, got {args.max_depth}")
     check_input_file(Path(args.data) / "index.json", what="--data (a built dataset)")
     if args.checkpoint is not None:
         check_input_file(args.checkpoint, what="--checkpoint")
@@ -184,13 +193,17 @@ def main(argv: list[str] | None = None) -> int:
         generator=gen,
     )
     held = torch.as_tensor(data["displacement"] < HELD_CM)
+    label = f"< {HELD_CM:g} cm"
+    if args.max_depth is not None:
+        held &= torch.as_tensor(data["depth"] < args.max_depth)
+        label += f", depth < {args.max_depth:g} cm"
     objects = sorted(set(data["object_id"].tolist()))
     rng = np.random.default_rng(args.seed)
     held_out = set(rng.choice(objects, size=max(1, len(objects) // 6), replace=False).tolist())
     train = torch.as_tensor([o not in held_out for o in data["object_id"].tolist()])
     print(
         f"{len(held)} grasps of {len(data['points'])} scenes ({len(objects)} objects, "
-        f"{len(held_out)} held out); held (< {HELD_CM:g} cm): {float(held.float().mean()):.1%}"
+        f"{len(held_out)} held out); held ({label}): {float(held.float().mean()):.1%}"
     )
     torch.manual_seed(args.seed)
     critic = HoldingCritic(hand_ids)
@@ -241,6 +254,7 @@ def main(argv: list[str] | None = None) -> int:
         "scenes": int(len(data["points"])),
         "grasps": int(len(held)),
         "held_fraction": float(held.float().mean()),
+        "max_depth_cm": args.max_depth,
         "held_out_objects": sorted(held_out),
         "guidance": config_to_dict(guidance),
         "epochs": args.epochs,

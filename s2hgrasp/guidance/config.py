@@ -130,6 +130,9 @@ class GuidanceConfig:
     their joints) until they press this far into the energy's object, by at most
     ``close_max_bend`` radians (:func:`s2hgrasp.guidance.guided.close_fingers`); None: off.
     Mode "refined" only; the selection of ``best_of`` ranks the closed hands.
+    holding_weight: weight of the holding critic's −log P(held) (the file ``critic``) in the
+    refinement objective (:func:`s2hgrasp.guidance.critic.holding_objective`, differentiable in
+    the hand through the hand layer); 0, the default, leaves refinement as it is, bit for bit.
     """
 
     mode: GuidanceMode = "refined"
@@ -158,6 +161,7 @@ class GuidanceConfig:
     critic: str | None = None
     close_press: float | None = 0.0015
     close_max_bend: float = 1.0
+    holding_weight: float = 0.0
 
     def validate(self) -> None:
         if self.mode not in GUIDANCE_MODES:
@@ -173,6 +177,7 @@ class GuidanceConfig:
             "prior_weight",
             "object_height",
             "touch_distance",
+            "holding_weight",
         ):
             if getattr(self, name) < 0:
                 raise ValueError(f"guidance {name} must be >= 0, got {getattr(self, name)}")
@@ -200,7 +205,8 @@ class GuidanceConfig:
             )
         if self.select not in ("energy", "critic"):
             raise ValueError(f"guidance select must be energy or critic, got {self.select!r}")
-        if self.select == "critic" and self.critic is not None and not Path(self.critic).is_file():
+        uses_critic = self.select == "critic" or self.holding_weight > 0
+        if uses_critic and self.critic is not None and not Path(self.critic).is_file():
             raise ValueError(f"guidance critic {self.critic}: no such file")
         if self.inside not in ("winding", "both", "nearest"):
             raise ValueError(

@@ -47,6 +47,7 @@ __all__ = [
     "candidate_features",
     "critic_hand_ids",
     "fit_critic",
+    "holding_objective",
     "holding_probability",
     "roc_auc",
     "selection_stats",
@@ -380,6 +381,55 @@ def cached_critic(path: str | Path | None, device: torch.device) -> HoldingCriti
     return _LOADED[key]
 
 
+def _critic_object_points(problem: Any, active: list[int], device: torch.device) -> Tensor:
+    """(len(active), NUM_OBJECT_POINTS, 3) observed object points of the active scenes, picked
+    by one generator seeded once per batch, scene after scene."""
+    gen = torch.Generator(device=device).manual_seed(0)
+    observed = problem.observed
+    return torch.stack(
+        [
+            pick_object_points(
+                problem.surface.points[b][observed[b]] if observed is not None
+                else problem.surface.points[b],
+                generator=gen,
+            )
+            for b in active
+        ]
+    )  # fmt: skip
+
+
+def holding_objective(*, problem: Any, critic: str | Path | None) -> Any:
+    """A differentiable refinement term: H (B, K, 61) camera-frame hands -> (B, K)
+    −log P(held) = softplus(−logit) by the critic, 0 for inactive scenes.
+
+    The critic reads the hand vertices it was trained on and the batch's observed object
+    points (picked once, as :func:`holding_probability` picks them); its gradient flows to H
+    through the hand layer. Used by :func:`s2hgrasp.guidance.guided.refine` when
+    ``GuidanceConfig.holding_weight`` > 0."""
+    device = problem.plane.device
+    model = cached_critic(critic, device)
+    for p in model.parameters():
+        p.requires_grad_(False)
+    active = torch.nonzero(problem.active).flatten()
+    if len(active) == 0:
+        return lambda H: torch.zeros(H.shape[:2], dtype=H.dtype, device=H.device)
+    objects = _critic_object_points(problem, active.tolist(), device)
+    planes = problem.plane[active].float()
+    ids = model.hand_ids.to(device)
+    hand = problem.hand
+
+    def objective(H: Tensor) -> Tensor:
+        B, K, D = H.shape
+        sub = H[active].reshape(-1, D).to(getattr(hand, "dtype", H.dtype))
+        verts = hand.forward_vector(sub, vertex_ids=ids).vertices.reshape(len(active), K, -1, 3)
+        hf, of = critic_features(verts.float(), objects, planes)
+        term = torch.nn.functional.softplus(-model(hf, of)).to(H.dtype)
+        out = torch.zeros(B, K, dtype=H.dtype, device=H.device)
+        return out.index_put((active,), term)
+
+    return objective
+
+
 def holding_probability(H: Tensor, *, problem: Any, critic: str | Path | None) -> Tensor:
     """(B, K) the critic's probability that each hand holds, NaN for an inactive scene.
 
@@ -394,18 +444,7 @@ def holding_probability(H: Tensor, *, problem: Any, critic: str | Path | None) -
     active = torch.nonzero(problem.active).flatten().tolist()
     if not active:
         return out
-    gen = torch.Generator(device=H.device).manual_seed(0)
-    observed = problem.observed
-    objects = torch.stack(
-        [
-            pick_object_points(
-                problem.surface.points[b][observed[b]] if observed is not None
-                else problem.surface.points[b],
-                generator=gen,
-            )
-            for b in active
-        ]
-    )  # fmt: skip
+    objects = _critic_object_points(problem, active, H.device)
     step = 4  # scenes per critic call: bounds the (scenes, K, P, N) distance table
     with torch.no_grad():
         for s in range(0, len(active), step):

@@ -344,11 +344,12 @@ def refine(
 
     H: (B, K, 61) camera-frame grasps (what the model drew). The variable is the normalised
     61-vector u (``normalizer``, default ``HandNormalizer()``), the objective per grasp
-    E(H(u)) + prior_weight · ‖u − u_drawn‖². The returned grasp is the iterate of lowest
-    objective (the drawn one when nothing improved), clamped to the joint limits when
-    ``clamp_joint_limits``. Non-finite energy or gradient: that grasp keeps its last finite
-    sample, stops moving, and is flagged in ``nonfinite``; no NaN is ever returned. A grasp
-    that does not move is returned bit for bit.
+    E(H(u)) + prior_weight · ‖u − u_drawn‖² (+ ``holding_weight`` · −log P(held) by the holding
+    critic, :func:`s2hgrasp.guidance.critic.holding_objective`, when that weight is > 0). The
+    returned grasp is the iterate of lowest objective (the drawn one when nothing improved),
+    clamped to the joint limits when ``clamp_joint_limits``. Non-finite energy or gradient:
+    that grasp keeps its last finite sample, stops moving, and is flagged in ``nonfinite``; no
+    NaN is ever returned. A grasp that does not move is returned bit for bit.
     """
     if normalizer is None:
         from s2hgrasp.diffusion.normalization import HandNormalizer
@@ -357,6 +358,20 @@ def refine(
     H = H.detach()
     B, K, _ = H.shape
     w = config.prior_weight
+    holding = None
+    if config.holding_weight > 0:
+        from s2hgrasp.guidance.critic import holding_objective
+
+        holding = holding_objective(problem=problem, critic=config.critic)
+
+    def objective(u: Tensor) -> tuple[Tensor, Tensor]:
+        hands = normalizer.denormalize(u)
+        energy = problem_energy(hands, problem=problem)
+        total = energy + w * (u - u0).square().sum(-1)
+        if holding is not None:
+            total = total + config.holding_weight * holding(hands)
+        return energy, total
+
     u0 = normalizer.normalize(H)
     u = u0.clone().requires_grad_(True)
     opt = torch.optim.Adam([u], lr=config.refine_lr)
@@ -376,8 +391,7 @@ def refine(
     before = None
     with torch.enable_grad():
         for _ in range(config.refine_steps):
-            energy = problem_energy(normalizer.denormalize(u), problem=problem)
-            obj = energy + w * (u - u0).square().sum(-1)
+            energy, obj = objective(u)
             (g,) = torch.autograd.grad(obj.sum(), u)
             if before is None:
                 before = energy.detach().clone()
@@ -394,8 +408,7 @@ def refine(
             with torch.no_grad():
                 u.copy_(torch.where(frozen[..., None], last, u))
         with torch.no_grad():  # the iterate after the last step
-            energy = problem_energy(normalizer.denormalize(u), problem=problem)
-            obj = energy + w * (u - u0).square().sum(-1)
+            _, obj = objective(u)
             ok = torch.isfinite(obj) & torch.isfinite(u).all(-1) & ~frozen
             better = ok & (obj < best_obj)
             best = torch.where(better[..., None], u, best)

@@ -790,14 +790,23 @@ def test_train_critic_labels_by_simulation_fits_resumes_and_rejects_bad_input(
     assert critic.info["held_out_objects"] == info["held_out_objects"]
     assert (out / "critic_training.png").read_bytes()[:4] == b"\x89PNG"
     stamp = chunk.stat().st_mtime_ns
-    again = subprocess.run(argv, capture_output=True, text=True, timeout=600)
+    # The second run also labels "held" only below a depth: the fraction it reports is the
+    # candidates' own.
+    limit = float(np.median(data["depth"])) + 1e-6
+    again = subprocess.run([*argv, "--max-depth", str(limit)], capture_output=True, text=True,
+                           timeout=600)  # fmt: skip
     assert again.returncode == 0, again.stderr
     assert chunk.stat().st_mtime_ns == stamp  # resumed: the candidates were not drawn again
+    shallow = float(((data["displacement"] < 2.0) & (data["depth"] < limit)).mean())
+    assert f"depth < {limit:g} cm): {shallow:.1%}" in again.stdout, again.stdout
+    info = json.loads((out / "critic.json").read_text())
+    assert info["max_depth_cm"] == limit and info["held_fraction"] == pytest.approx(shallow)
     other = subprocess.run([*argv, "--grasps", "3"], capture_output=True, text=True, timeout=120)
     assert other.returncode == 2 and "drawn with other settings" in other.stderr, other.stderr
     for bad, message in (
         (["--data", str(tmp_path / "nowhere")], "does not exist"),
         (["--data", str(tiny_root), "--scenes", "1"], "--scenes must be >= 2"),
+        (["--data", str(tiny_root), "--max-depth", "0"], "--max-depth must be > 0"),
         (["--data", str(tiny_root), "--guidance-set", "select=luck"], "--guidance-set"),
     ):
         done = subprocess.run([sys.executable, script, *bad, "--out", str(tmp_path / "x")],
