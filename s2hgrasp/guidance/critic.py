@@ -407,9 +407,7 @@ def holding_objective(*, problem: Any, critic: str | Path | None) -> Any:
     through the hand layer. Used by :func:`s2hgrasp.guidance.guided.refine` when
     ``GuidanceConfig.holding_weight`` > 0."""
     device = problem.plane.device
-    model = cached_critic(critic, device)
-    for p in model.parameters():
-        p.requires_grad_(False)
+    model = cached_critic(critic, device)  # refine asks autograd for its variable's gradient only
     active = torch.nonzero(problem.active).flatten()
     if len(active) == 0:
         return lambda H: torch.zeros(H.shape[:2], dtype=H.dtype, device=H.device)
