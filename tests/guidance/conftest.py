@@ -27,3 +27,24 @@ def batch(hand):
     return make_synthetic_batch(
         batch_size=2, num_points=400, hand=hand, generator=torch.Generator().manual_seed(4)
     )
+
+
+@pytest.fixture(scope="module")
+def make_problem(net, batch):
+    """config -> the guidance problem of both synthetic scenes (their labels and table plane,
+    no completion), as sampling builds it."""
+    from s2hgrasp.guidance import guided
+
+    def make(config):
+        return guided.guidance_problem(
+            points=batch["points"],
+            point_labels=batch["point_labels"],
+            completion=None,
+            table_plane=batch["table_plane"],
+            model_plane=None,
+            hand=net.hand,
+            config=config,
+            generator=torch.Generator().manual_seed(0),
+        )
+
+    return make

@@ -53,20 +53,11 @@ def test_best_of_returns_the_least_energy_grasps_of_the_same_candidates(net, bat
     assert not torch.equal(best.hand, every.hand[:, :K])
 
 
-def test_problem_distance_matches_a_brute_force_reference(net, batch):
+def test_problem_distance_matches_a_brute_force_reference(net, batch, make_problem):
     from s2hgrasp.guidance import guided
 
     out = _draw(net, batch, num=K)
-    problem = guided.guidance_problem(
-        points=batch["points"],
-        point_labels=batch["point_labels"],
-        completion=None,
-        table_plane=batch["table_plane"],
-        model_plane=None,
-        hand=net.hand,
-        config=GuidanceConfig(vertex_samples=0),
-        generator=torch.Generator().manual_seed(0),
-    )
+    problem = make_problem(GuidanceConfig(vertex_samples=0))
     got = guided.problem_distance(out.hand, problem=problem)
     verts = net.hand.forward_vector(out.hand.reshape(-1, 61)).vertices.view(2, K, -1, 3)
     # The distance is to the observed points only, never to the mirrored back.

@@ -30,31 +30,18 @@ def _drawn(net, batch):
     ).hand
 
 
-def _problem(net, batch, config):
-    return guided.guidance_problem(
-        points=batch["points"],
-        point_labels=batch["point_labels"],
-        completion=None,
-        table_plane=batch["table_plane"],
-        model_plane=None,
-        hand=net.hand,
-        config=config,
-        generator=torch.Generator().manual_seed(0),
-    )
-
-
-def test_the_term_is_minus_log_the_reported_probability(net, batch):
+def test_the_term_is_minus_log_the_reported_probability(net, batch, make_problem):
     H = _drawn(net, batch)
-    problem = _problem(net, batch, GuidanceConfig())
+    problem = make_problem(GuidanceConfig())
     term = holding_objective(problem=problem, critic=None)(H)
     p = holding_probability(H, problem=problem, critic=None)
     assert term.shape == (2, K)
     torch.testing.assert_close(term, -torch.log(p), atol=1e-4, rtol=1e-4)
 
 
-def test_the_gradient_reaches_the_hand_and_skips_inactive_scenes(net, batch):
+def test_the_gradient_reaches_the_hand_and_skips_inactive_scenes(net, batch, make_problem):
     H = _drawn(net, batch)
-    problem = _problem(net, batch, GuidanceConfig())
+    problem = make_problem(GuidanceConfig())
     problem.active = torch.tensor([True, False])
     objective = holding_objective(problem=problem, critic=None)
     u = H.clone().requires_grad_(True)
@@ -66,11 +53,11 @@ def test_the_gradient_reaches_the_hand_and_skips_inactive_scenes(net, batch):
     assert torch.all(g[0].abs().sum(-1) > 0)  # every grasp of the active scene is pushed
 
 
-def test_refinement_with_the_term_raises_the_critics_probability(net, batch):
+def test_refinement_with_the_term_raises_the_critics_probability(net, batch, make_problem):
     H = _drawn(net, batch)
     plain = GuidanceConfig(close_press=None)
     held = dataclasses.replace(plain, holding_weight=1.0)
-    problem = _problem(net, batch, plain)
+    problem = make_problem(plain)
     p = {}
     for name, config in (("plain", plain), ("held", held)):
         out = guided.refine(H, problem=problem, config=config, normalizer=net.normalizer).hand
@@ -80,10 +67,10 @@ def test_refinement_with_the_term_raises_the_critics_probability(net, batch):
     assert float((p["held"] > p["plain"]).float().mean()) >= 0.75
 
 
-def test_weight_zero_is_the_plain_refinement_bit_for_bit(net, batch):
+def test_weight_zero_is_the_plain_refinement_bit_for_bit(net, batch, make_problem):
     H = _drawn(net, batch)
     config = GuidanceConfig()
-    problem = _problem(net, batch, config)
+    problem = make_problem(config)
     a = guided.refine(H, problem=problem, config=config, normalizer=net.normalizer).hand
     b = guided.refine(
         H,
