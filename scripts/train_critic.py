@@ -3,7 +3,7 @@
     python scripts/train_critic.py --data data/built/small_table [--checkpoint CKPT]
         [--split view] [--scenes 1000] [--grasps 8] [--epochs 8] [--workers 2]
         [--out runs/critic_small] [--export s2hgrasp/pretrained/holding_critic.pt]
-        [--guidance-set KEY=VALUE ...]
+        [--max-depth CM] [--guidance-set KEY=VALUE ...]
 
 1. Candidates: for ``--scenes`` evenly spaced scenes of the split's *training* side, the
    generator (default: the shipped model) draws ``--grasps`` grasps each with guidance and
@@ -14,7 +14,8 @@
    a killed run resumes at the first missing chunk (and refuses candidates drawn with other
    settings: data, split, scenes, grasps, checkpoint, seed, guidance).
 2. Fit: ``s2hgrasp.guidance.critic.HoldingCritic`` learns "the object moved less than 2 cm"
-   from the hand and the observed object points only (never the mesh). A sixth of the objects
+   (with ``--max-depth``: and the hand penetrated the true object less than CM) from the hand
+   and the observed object points only (never the mesh). A sixth of the objects
    (seeded) are held out as validation; the table printed per 5 epochs gives the loss and the
    ROC AUC on training and held-out objects, and the last line what choosing the best-scored
    of each held-out scene's grasps would have given (first drawn / critic / oracle).

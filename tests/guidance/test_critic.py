@@ -189,3 +189,13 @@ def test_guidance_config_checks_the_selection_and_the_critic_file(tmp_path):
         GuidanceConfig(select="luck").validate()
     with pytest.raises(ValueError, match="no such file"):
         GuidanceConfig(select="critic", critic=str(tmp_path / "none.pt")).validate()
+
+
+def test_the_shipped_critics_load_and_the_default_is_the_medium_one(hand):
+    from s2hgrasp.pretrained import HOLDING_CRITIC, HOLDING_CRITIC_SMALL
+
+    assert HOLDING_CRITIC.name == "holding_critic_medium.pt"
+    for path, data in ((HOLDING_CRITIC, "medium_table"), (HOLDING_CRITIC_SMALL, "small_table")):
+        critic = load_critic(path)
+        assert critic.info["data"].endswith(data)
+        assert torch.equal(critic.hand_ids, critic_hand_ids(hand, len(critic.hand_ids)))
