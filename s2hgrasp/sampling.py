@@ -41,7 +41,7 @@ from typing import Any, Literal, Protocol, runtime_checkable
 import torch
 from torch import nn
 
-from s2hgrasp.guidance.config import GuidanceConfig
+from s2hgrasp.guidance.config import SELECTIONS, GuidanceConfig
 from s2hgrasp.hand.params import HAND_DIM
 
 __all__ = [
@@ -63,7 +63,6 @@ __all__ = [
 
 SamplerKind = Literal["ddim", "dpmsolver++"]
 SAMPLERS: tuple[str, ...] = ("ddim", "dpmsolver++")
-SELECTIONS: tuple[str, ...] = ("energy", "critic")
 
 
 @dataclasses.dataclass

@@ -46,6 +46,7 @@ __all__ = [
     "GUIDANCE_MODES",
     "MIRROR_CENTRES",
     "OBJECT_ESTIMATES",
+    "SELECTIONS",
     "GuidanceConfig",
     "GuidanceMode",
     "default_energy_weights",
@@ -55,6 +56,7 @@ GuidanceMode = Literal["none", "guided", "refined"]
 GUIDANCE_MODES: tuple[str, ...] = ("none", "guided", "refined")
 OBJECT_ESTIMATES: tuple[str, ...] = ("mirror", "completion", "both")
 MIRROR_CENTRES: tuple[str, ...] = ("completion", "view", "silhouette")
+SELECTIONS: tuple[str, ...] = ("energy", "critic")  # how best_of ranks its candidates
 
 
 def default_energy_weights() -> EnergyWeights:
@@ -203,8 +205,10 @@ class GuidanceConfig:
                 f"guidance weights.squeeze must be in [0, pull_radius = {w.pull_radius}) m, got "
                 f"{w.squeeze}"
             )
-        if self.select not in ("energy", "critic"):
-            raise ValueError(f"guidance select must be energy or critic, got {self.select!r}")
+        if self.select not in SELECTIONS:
+            raise ValueError(
+                f"guidance select must be {' or '.join(SELECTIONS)}, got {self.select!r}"
+            )
         uses_critic = self.select == "critic" or self.holding_weight > 0
         if uses_critic and self.critic is not None and not Path(self.critic).is_file():
             raise ValueError(f"guidance critic {self.critic}: no such file")

@@ -253,13 +253,15 @@ def candidate_features(
 def roc_auc(score: Tensor, held: Tensor) -> float:
     """Area under the ROC curve of ``score`` for the boolean ``held`` (ties count half); NaN
     when either class is empty."""
+    from scipy.stats import mannwhitneyu
+
     score, held = score.double().flatten(), held.bool().flatten()
     p, n = int(held.sum()), int((~held).sum())
     if p == 0 or n == 0:
         return float("nan")
-    greater = (score[held][:, None] > score[~held][None]).double().sum()
-    ties = (score[held][:, None] == score[~held][None]).double().sum()
-    return float((greater + 0.5 * ties) / (p * n))
+    # U of the held scores = pairs (held, not held) ranked right + half the ties
+    u = mannwhitneyu(score[held].numpy(), score[~held].numpy(), method="asymptotic").statistic
+    return float(u / (p * n))
 
 
 def fit_critic(

@@ -364,6 +364,8 @@ def refine(
 
         holding = holding_objective(problem=problem, critic=config.critic)
 
+    u0 = normalizer.normalize(H)
+
     def objective(u: Tensor) -> tuple[Tensor, Tensor]:
         hands = normalizer.denormalize(u)
         energy = problem_energy(hands, problem=problem)
@@ -372,7 +374,6 @@ def refine(
             total = total + config.holding_weight * holding(hands)
         return energy, total
 
-    u0 = normalizer.normalize(H)
     u = u0.clone().requires_grad_(True)
     opt = torch.optim.Adam([u], lr=config.refine_lr)
     # Cosine decay to a tenth: large early moves out of the object, small late ones settle.
