@@ -100,11 +100,12 @@ def _expected_losses(model, batch, draws: int = 32) -> dict[str, float]:
 
 
 def test_overfit_one_batch(stand_in_hand, one_thread, make_small_config):
-    """The network can fit one batch: measured on the same 32 noise draws before and after 200
+    """The network can fit one batch: measured on the same 32 noise draws before and after 300
     Adam steps (lr 2e-3, cosine to 0), the total loss falls at least 10x and every term at least
     5x (or ends below 1e-5 when it starts there). The cosine matters: at a constant lr the late
     steps are chaotic enough that a term's final value depends on the CPU's last bits (seen on
-    two CPUs of one family); over five seeds the worst term here fell 7x, the total 20x."""
+    two CPUs of one family). With 200 steps the vertex term fell only 4.9x on an AMD EPYC
+    (7x at worst over five seeds elsewhere); with 300 every term fell at least 45x there."""
     torch.manual_seed(0)
     batch = make_synthetic_batch(
         batch_size=2,
@@ -121,7 +122,7 @@ def test_overfit_one_batch(stand_in_hand, one_thread, make_small_config):
     )
     model = build_model(cfg, hand=stand_in_hand)
     before = _expected_losses(model, batch)
-    steps = 200
+    steps = 300
     opt = torch.optim.Adam(model.parameters(), lr=2e-3)
     sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, steps)
     for _ in range(steps):
