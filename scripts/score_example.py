@@ -2,7 +2,8 @@
 
     python scripts/score_example.py [--checkpoint CKPT] [--num 16] [--modes none,guided,refined]
         [--procedural 0] [--real 0] [--cameras example] [--sim] [--true-surface] [--seed 0]
-        [--threads 2] [--config sample.yaml] [key=value ...]
+        [--threads 2] [--config sample.yaml] [--depth-noise M] [--flying-pixels P]
+        [--preprocess-set KEY=VALUE ...] [--cloud-error] [key=value ...]
 
 The example capture (``data/examples/duck_on_table.ply``) is pybullet's duck ray-cast by
 ``s2hgrasp.capture.example``; its mesh and camera are rebuilt here from the same code and
@@ -29,12 +30,20 @@ guidance's completion is replaced by ``--true-surface-points`` (1024) points on 
 so the rows say how far a perfect completion would take guidance (an upper bound no user has;
 with ``guidance.object_estimate=completion`` it is what guidance sees; raise
 ``guidance.surface_points`` with the count, or guidance keeps a random 1024 of them).
+
+The sensor: ``--depth-noise`` sets the renders' depth noise (metres at 1 m, growing as z²; the
+example's 0.0015 by default) and ``--flying-pixels P`` gives each depth-edge pixel that chance
+of a flying pixel (``s2hgrasp.scenes.sensor``), as a real sensor would; ``--preprocess-set``
+changes the capture clean-up (``PreprocessConfig``: ``veil_angle_deg=null smooth_neighbours=0
+flatten_table=false`` keeps every point as measured). ``--cloud-error`` prints, instead of
+sampling, how far the model's input object points lie from the true mesh.
 """
 
 from __future__ import annotations
 
 import argparse
 import contextlib
+import dataclasses
 import inspect
 import math
 import sys
@@ -43,7 +52,13 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from s2hgrasp.cli import check_config_file, check_input_file, fail, main_wrapper
+from s2hgrasp.cli import (
+    check_config_file,
+    check_input_file,
+    check_writable_dir,
+    fail,
+    main_wrapper,
+)
 
 PROCEDURAL = ("box", "can", "mug", "bottle", "apple", "cup", "mouse", "banana")
 PROCEDURAL_SEED = 90_001  # far from the dataset builder's object seeds
@@ -59,6 +74,16 @@ REAL_MESHES = (
     ("random_urdfs/021/021.obj", 0.10),
     ("random_urdfs/042/042.obj", 0.10),
 )
+
+
+@dataclasses.dataclass(frozen=True)
+class Sensor:
+    """The depth sensor of the rendered captures: Gaussian depth noise (metres at 1 m, growing as
+    z²; None: the example capture's) and the probability of a flying pixel at a depth edge
+    (``s2hgrasp.scenes.sensor.add_flying_pixels``; 0: none, as in the example)."""
+
+    depth_noise: float | None = None
+    flying_pixels: float = 0.0
 
 
 def _real_mesh(name: str, size: float) -> tuple[np.ndarray, np.ndarray]:
@@ -113,15 +138,19 @@ def _camera(name: str) -> tuple[float, float, int, int, float]:
 
 
 def _render(
-    vertices: np.ndarray, faces: np.ndarray, camera: str = "example"
+    vertices: np.ndarray,
+    faces: np.ndarray,
+    camera: str = "example",
+    sensor: Sensor | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """A mesh standing on z = 0 seen by one of :data:`CAMERAS` with the example capture's sensor
-    model (depth noise, millimetre quantisation): (camera-frame cloud (N, 3), world -> camera
-    extrinsic (4, 4))."""
+    model (depth noise, millimetre quantisation), or ``sensor``'s noise and flying pixels:
+    (camera-frame cloud (N, 3), world -> camera extrinsic (4, 4))."""
     from s2hgrasp.capture.example import make_example_capture
     from s2hgrasp.capture.io import depth_to_points
     from s2hgrasp.scenes.cameras import CameraIntrinsics, look_at
     from s2hgrasp.scenes.raycast import SceneRaycaster
+    from s2hgrasp.scenes.sensor import add_flying_pixels
 
     p = {k: v.default for k, v in inspect.signature(make_example_capture).parameters.items()}
     d, height, width, rows, hfov = _camera(camera)
@@ -132,13 +161,20 @@ def _render(
     eye = np.array([target[0] + d * math.cos(phi), target[1] + d * math.sin(phi), 0.0])
     eye[2] = height
     extrinsic = look_at(eye=eye, target=target)
+    sensor = Sensor() if sensor is None else sensor
+    noise = p["depth_noise_std"] if sensor.depth_noise is None else sensor.depth_noise
     render = caster.render(
         intrinsics=intr,
         extrinsic=extrinsic,
-        depth_noise_std=p["depth_noise_std"],
+        depth_noise_std=noise,
         rng=np.random.default_rng(p["seed"]),
     )
-    depth_mm = np.where(np.isfinite(render.depth), np.round(render.depth * 1000.0), 0.0)
+    depth = render.depth
+    if sensor.flying_pixels > 0:
+        depth = add_flying_pixels(
+            depth, probability=sensor.flying_pixels, rng=np.random.default_rng(p["seed"] + 1)
+        )
+    depth_mm = np.where(np.isfinite(depth), np.round(depth * 1000.0), 0.0)
     depth_mm = np.clip(depth_mm, 0, 65535).astype(np.uint16)
     depth_m = (depth_mm.astype(np.float64) * 1e-3).astype(np.float32)
     depth_m[depth_mm == 0] = np.nan
@@ -146,17 +182,19 @@ def _render(
 
 
 def _scenes(
-    procedural: int, real: int = 0, camera: str = "example"
+    procedural: int, real: int = 0, camera: str = "example", sensor: Sensor | None = None
 ) -> list[tuple[str, np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
     """(name, cloud, mesh vertices (world), faces, extrinsic) of the duck and the objects, seen
-    by ``camera`` (one of :data:`CAMERAS`)."""
+    by ``camera`` (one of :data:`CAMERAS`) through ``sensor`` (the example's by default)."""
     from s2hgrasp.capture.example import duck_mesh
     from s2hgrasp.capture.io import read_capture
     from s2hgrasp.objects import make_object
 
+    sensor = Sensor() if sensor is None else sensor
+
     v, f = duck_mesh()
-    cloud, extrinsic = _render(v, f, camera)
-    if camera == "example":
+    cloud, extrinsic = _render(v, f, camera, sensor)
+    if camera == "example" and sensor == Sensor():
         shipped = read_capture("data/examples/duck_on_table.ply").points
         if shipped.shape != cloud.shape or not np.allclose(shipped, cloud, atol=1e-6):
             raise RuntimeError("the duck example no longer matches its generator")
@@ -165,11 +203,11 @@ def _scenes(
         obj = make_object(PROCEDURAL[i % len(PROCEDURAL)], PROCEDURAL_SEED + i)
         v = np.asarray(obj.vertices, dtype=np.float64)
         v = v - np.array([0.0, 0.0, v[:, 2].min()])
-        cloud, extrinsic = _render(v, np.asarray(obj.faces), camera)
+        cloud, extrinsic = _render(v, np.asarray(obj.faces), camera, sensor)
         out.append((obj.object_id, cloud, v, np.asarray(obj.faces), extrinsic))
     for name, size in REAL_MESHES[:real]:
         v, f = _real_mesh(name, size)
-        cloud, extrinsic = _render(v, f, camera)
+        cloud, extrinsic = _render(v, f, camera, sensor)
         label = name.rsplit("/", 1)[-1].split(".")[0].split("_")[0][:14]
         out.append((label, cloud, v, f, extrinsic))
     return out
@@ -217,6 +255,73 @@ def _completion_replaced(points: np.ndarray | None):
         guided.guidance_problem = real
 
 
+# The per-scene columns of the printed table and of --csv, in order after mode, camera, scene.
+COLUMNS = (
+    "wall_s",
+    "depth_cm",
+    "volume_cm3",
+    "table_ok_pct",
+    "contact_pct",
+    "three_tips_pct",
+    "gap_mm",
+    "clearance_mm",
+    "displacement_cm",
+    "wrist_spread_cm",
+    "rotation_deg",
+    "distinct",
+)
+
+
+def _write_csv(path: str, records: list[tuple]) -> None:
+    """(mode, camera, scene, *COLUMNS) rows to ``path``, written whole or not at all."""
+    import csv
+
+    from s2hgrasp.io import atomic_path
+
+    with atomic_path(path) as tmp, open(tmp, "w", newline="") as fh:
+        writer = csv.writer(fh)
+        writer.writerow(("mode", "camera", "scene", *COLUMNS))
+        for mode, camera, name, row in records:
+            writer.writerow((mode, camera, name, *(f"{float(x):.6g}" for x in row)))
+
+
+def _print_cloud_error(scenes: list[tuple]) -> None:
+    """How far the model's input object points lie from the true surface, per scene and camera
+    (mm; the share of points more than 2 and 5 mm off), with the clean-up's point counts."""
+    from s2hgrasp.geometry import MeshQuery
+
+    print(
+        f"{'camera':8s} {'scene':14s} {'object pts':>10s} {'veil pts':>8s} {'mean mm':>8s} "
+        f"{'>2mm %':>7s} {'>5mm %':>7s}"
+    )
+    rows: dict[str, list[tuple]] = {}
+    for camera, name, scene, mesh, extrinsic, _plane, _truth in scenes:
+        pts = scene.points[scene.labels == 1].astype(np.float64)
+        world = (pts - extrinsic[:3, 3]) @ extrinsic[:3, :3]
+        d = MeshQuery(mesh.vertices, mesh.faces, nthreads=1).distance(world)
+        row = (
+            scene.stats.object_points,
+            scene.stats.veil_points,
+            1000 * d.mean(),
+            100 * np.mean(d > 0.002),
+            100 * np.mean(d > 0.005),
+        )
+        rows.setdefault(camera, []).append(row)
+        print(
+            f"{camera:8s} {name:14s} {row[0]:10d} {row[1]:8d} {row[2]:8.3f} {row[3]:7.2f} "
+            f"{row[4]:7.2f}",
+            flush=True,
+        )
+    groups = list(rows.items())
+    if len(rows) > 1:
+        groups.append(("all", [r for group in rows.values() for r in group]))
+    for camera, group in groups:
+        r = np.mean(group, axis=0)
+        print(
+            f"{camera:8s} {'mean':14s} {r[0]:10.1f} {r[1]:8.1f} {r[2]:8.3f} {r[3]:7.2f} {r[4]:7.2f}"
+        )
+
+
 @main_wrapper("score_example.py")
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -248,7 +353,37 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--threads", type=int, default=2, help="torch threads (timing)")
     p.add_argument("--config", help="scripts/sample.py settings (YAML); its sampling section")
     p.add_argument("overrides", nargs="*", help="key=value overrides of SamplingConfig")
+    p.add_argument(
+        "--depth-noise",
+        type=float,
+        help="depth noise of the rendered captures, metres at 1 m (default: the example's 0.0015)",
+    )
+    p.add_argument(
+        "--flying-pixels",
+        type=float,
+        default=0.0,
+        help="probability of a flying pixel at each depth-edge pixel of the renders (default 0)",
+    )
+    p.add_argument(
+        "--preprocess-set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="a PreprocessConfig field for every capture (e.g. veil_angle_deg=null)",
+    )
+    p.add_argument(
+        "--cloud-error",
+        action="store_true",
+        help="print how far the model's input object points lie from the true mesh, and stop",
+    )
+    p.add_argument("--csv", help="also write every scene's row of the table to this CSV file")
     args = p.parse_args(argv)
+    if args.depth_noise is not None and not (
+        math.isfinite(args.depth_noise) and args.depth_noise >= 0
+    ):
+        fail(f"--depth-noise must be >= 0, got {args.depth_noise}")
+    if not 0.0 <= args.flying_pixels <= 1.0:
+        fail(f"--flying-pixels must be in [0, 1], got {args.flying_pixels}")
     if not 0 <= args.real <= len(REAL_MESHES):
         fail(f"--real must be between 0 and {len(REAL_MESHES)}")
     cameras = [c.strip() for c in args.cameras.split(",") if c.strip()]
@@ -260,17 +395,28 @@ def main(argv: list[str] | None = None) -> int:
         )
     if args.true_surface_points < 16:
         fail(f"--true-surface-points must be >= 16, got {args.true_surface_points}")
+    from s2hgrasp.capture.preprocess import PreprocessConfig
+    from s2hgrasp.config import ConfigError, load_config
+
+    try:
+        preprocess = load_config(PreprocessConfig, None, tuple(args.preprocess_set))
+        preprocess.validate()
+    except (ConfigError, ValueError) as exc:
+        fail(f"--preprocess-set: {exc}")
+    if args.csv:
+        from pathlib import Path
+
+        if Path(args.csv).is_dir():
+            fail(f"--csv {args.csv} is a folder")
+        check_writable_dir(Path(args.csv).parent, what="--csv")
     if args.checkpoint:
         check_input_file(args.checkpoint, what="checkpoint")
     if args.config:
         check_config_file(args.config)
-    import dataclasses
-
     import torch
 
     from s2hgrasp.capture.pipeline import load_sampling_model
-    from s2hgrasp.capture.preprocess import PreprocessConfig, prepare_scene
-    from s2hgrasp.config import load_config
+    from s2hgrasp.capture.preprocess import prepare_scene
     from s2hgrasp.data.builder import table_plane_in_camera
     from s2hgrasp.evaluation.run import per_cloud_diversity
     from s2hgrasp.inference import generate_grasps
@@ -291,8 +437,9 @@ def main(argv: list[str] | None = None) -> int:
     faces = model.hand.faces.cpu().numpy()
     scenes = []
     for camera in cameras:
-        for name, cloud, v, f, extrinsic in _scenes(args.procedural, args.real, camera):
-            scene = prepare_scene(cloud, units="m", config=PreprocessConfig())
+        sensor = Sensor(depth_noise=args.depth_noise, flying_pixels=args.flying_pixels)
+        for name, cloud, v, f, extrinsic in _scenes(args.procedural, args.real, camera, sensor):
+            scene = prepare_scene(cloud, units="m", config=preprocess)
             mesh = SimpleNamespace(vertices=v, faces=f)
             truth = (
                 _true_surface(mesh, extrinsic, args.true_surface_points)
@@ -301,6 +448,9 @@ def main(argv: list[str] | None = None) -> int:
             )
             plane = table_plane_in_camera(extrinsic)
             scenes.append((camera, name, scene, mesh, extrinsic, plane, truth))
+    if args.cloud_error:
+        _print_cloud_error(scenes)
+        return 0
     header = (
         f"{'mode':8s} {'camera':8s} {'scene':14s} {'wall s':>7s} {'depth cm':>8s} {'vol cm3':>8s} "
         f"{'table ok%':>9s} {'contact%':>8s} {'3tips%':>7s} {'dist mm':>8s} {'clear mm':>8s}"
@@ -310,6 +460,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.sim:
         metric_names += ("displacement",)
     print(header)
+    records: list[tuple] = []
     for mode in args.modes.split(","):
         config = dataclasses.replace(
             base, guidance=dataclasses.replace(base.guidance, mode=mode.strip())
@@ -361,6 +512,7 @@ def main(argv: list[str] | None = None) -> int:
                 div.distinct,
             )
             rows[camera].append(row)
+            records.append((mode.strip(), camera, name, row))
             print(
                 f"{mode:8s} {camera:8s} {name:14s} {row[0]:7.2f} {row[1]:8.3f} {row[2]:8.3f} "
                 f"{row[3]:9.1f} {row[4]:8.1f} {row[5]:7.1f} {row[6]:8.2f} {row[7]:8.2f} "
@@ -380,6 +532,9 @@ def main(argv: list[str] | None = None) -> int:
                 f"{r[9]:8.2f} {r[10]:7.1f} {r[11]:8.2f}",
                 flush=True,
             )
+    if args.csv:
+        _write_csv(args.csv, records)
+        print(f"wrote {args.csv}")
     return 0
 
 

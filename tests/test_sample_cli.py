@@ -227,7 +227,10 @@ def test_mm_cloud_with_units_mm_runs_like_the_metres_cloud(tmp_path, model):
         input_path=tmp_path / "mm.npy", units="mm", out_dir=tmp_path / "a", model=model, config=cfg
     )
     m = sample_capture(input_path=EXAMPLE, out_dir=tmp_path / "b", model=model, config=cfg)
-    np.testing.assert_allclose(mm.scene.points, m.scene.points, atol=1e-6)
+    # The two read to float32 numbers a rounding apart; a neighbour tie in the noise smoothing
+    # can then fall the other way, moving a point by up to a tenth of a millimetre.
+    np.testing.assert_allclose(mm.scene.points, m.scene.points, atol=1e-4)
+    assert np.mean(np.abs(mm.scene.points - m.scene.points).max(axis=1) < 1e-6) > 0.99
 
 
 def test_failure_while_writing_leaves_nothing(tmp_path, model, monkeypatch):

@@ -13,8 +13,9 @@ clear failure:
    under 2 cm is almost surely metres;
 3. drop points behind the camera or farther than ``max_distance`` (nearer than
    ``min_distance``);
-4. the table: the plane with most inliers, by open3d's RANSAC ``segment_plane`` (on at most
-   ``ransac_max_points`` points), refit by least squares to its inliers, oriented so that its
+4. the table: the plane with most inliers, by RANSAC (``ransac_iterations`` seeded triples,
+   each counted on ``ransac_score_points`` seeded points), refit by least squares to its
+   inliers until they stop changing (at most ``PLANE_REFITS`` times), oriented so that its
    normal points to the camera side (up, away from the table; the camera looks down at it). A
    plane with fewer than ``min_table_points`` inliers or a ``min_table_fraction`` share of the
    cloud (20 %: a table top fills most of a grasping view, while any slice through a blob of
@@ -25,10 +26,25 @@ clear failure:
    ``max_object_extent`` (a wall, a person) are skipped, and the largest remaining cluster is
    the object. None is "no object above the table"; fewer than ``min_object_points`` points is
    "too few object points" with the count;
+   Before clustering, points that hang in the air along the camera's rays between a nearer and a
+   farther surface (flying pixels at the object's outline, a "veil" behind its rim) are
+   dropped: a point is a veil point when, among its neighbours in the image (nearest in the
+   angle from the optical axis, within ``veil_neighbour_radius`` pixel pitches, the pitch
+   measured from the cloud itself), one lies nearer and one farther along its ray by more than
+   ``veil_min_jump``, each in a direction within ``veil_angle_deg`` of the ray, and fewer than
+   ``VEIL_DENSE_COUNT`` other points lie within ``VEIL_DENSITY_PITCHES`` pixel pitches of it in
+   space (a surface seen edge-on, or the hidden faces of a cloud fused from several views, is
+   dense; flying pixels, each at its own depth, are not). The ray-cast training views have no
+   veil (``veil_angle_deg: null`` turns the test off);
 6. the table points kept are the plane's inliers within ``table_radius`` of the object's foot
    (its centroid projected on the plane): 0.6 m, the half-size of the dataset builder's table
    slab, so the table patch matches what training views could see;
-7. resample like the dataset builder (``s2hgrasp.data.builder.sample_cloud``): without
+7. sensor noise: the table points are projected onto the fitted plane (the training views'
+   table is exactly flat), and each object point onto the plane of least squares through its
+   ``smooth_neighbours`` nearest object points (one step of moving-least-squares smoothing;
+   ``smooth_neighbours: 0`` keeps the points as measured); a point moves at most
+   ``smooth_max_shift``;
+8. resample like the dataset builder (``s2hgrasp.data.builder.sample_cloud``): without
    replacement when a set has enough points, else all of them plus repeats drawn with
    replacement; shuffle, so order reveals no label.
 
@@ -50,12 +66,21 @@ __all__ = [
     "PreprocessStats",
     "check_units",
     "fit_table_plane",
+    "plane_distance",
     "prepare_scene",
     "resample",
+    "smooth_points",
+    "veil_mask",
 ]
 
 LABEL_TABLE = 0
 LABEL_OBJECT = 1
+PLANE_REFITS = 5  # least-squares refits of the RANSAC plane, at most
+RANSAC_CHUNK = 128  # plane hypotheses scored at once
+# A veil candidate with this many other points within this many pixel pitches (at its depth)
+# lies on a surface: a face seen head-on has about 50 there, a flying pixel one or two.
+VEIL_DENSITY_PITCHES = 4.0
+VEIL_DENSE_COUNT = 8
 
 
 @dataclasses.dataclass
@@ -72,7 +97,7 @@ class PreprocessConfig:
     mm_median_distance: float = 20.0  # in the stated unit: above this "metres" look like mm
     ransac_threshold: float = 0.006  # plane inlier distance
     ransac_iterations: int = 1000
-    ransac_max_points: int = 50000
+    ransac_score_points: int = 4096  # each plane hypothesis is counted on this many points
     min_table_points: int = 100
     min_table_fraction: float = 0.2  # of the in-range points; training views hold ~90 %
     min_camera_height: float = 0.05  # the camera must stand at least this far off the plane
@@ -83,7 +108,33 @@ class PreprocessConfig:
     max_object_extent: float = 0.5
     min_object_points: int = 100
     table_radius: float = 0.6
+    veil_angle_deg: float | None = 10.0  # None: keep flying pixels
+    veil_min_jump: float = 0.01
+    veil_neighbour_radius: float = 2.5  # in pixel pitches
+    veil_neighbours: int = 24  # the 5 × 5 patch of pixels round a point
+    smooth_neighbours: int = 16  # 0: object points as measured
+    smooth_max_shift: float = 0.005
+    flatten_table: bool = True
     seed: int = 0
+
+    def validate(self) -> None:
+        """Raise ``ValueError`` for a setting outside its range."""
+        if self.veil_angle_deg is not None and not 0.0 < self.veil_angle_deg < 90.0:
+            raise ValueError(
+                f"veil_angle_deg must be in (0, 90) or null, got {self.veil_angle_deg}"
+            )
+        if not self.veil_min_jump > 0.0:
+            raise ValueError(f"veil_min_jump must be > 0, got {self.veil_min_jump}")
+        if not self.veil_neighbour_radius >= 1.0:
+            raise ValueError(
+                f"veil_neighbour_radius must be >= 1 pixel pitch, got {self.veil_neighbour_radius}"
+            )
+        if self.veil_neighbours < 2:
+            raise ValueError(f"veil_neighbours must be >= 2, got {self.veil_neighbours}")
+        if self.smooth_neighbours != 0 and self.smooth_neighbours < 4:
+            raise ValueError(f"smooth_neighbours must be 0 or >= 4, got {self.smooth_neighbours}")
+        if not self.smooth_max_shift >= 0.0:
+            raise ValueError(f"smooth_max_shift must be >= 0, got {self.smooth_max_shift}")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -95,6 +146,7 @@ class PreprocessStats:
     in_range_points: int
     table_inliers: int
     above_table_points: int
+    veil_points: int
     clusters: int
     object_points: int
     table_points_near_object: int
@@ -107,8 +159,10 @@ class PreparedScene:
     points: (N, 3) float32, N = object_points + table_points, shuffled.
     labels: (N,) uint8, 1 object / 0 table (from the segmentation, for display only).
     table_plane: (4,) float64 (n, d) with n·x + d = 0, |n| = 1, n pointing to the camera side.
-    object_cloud: (M, 3) float32, every point of the object cluster.
-    table_cloud: (T, 3) float32, the table inliers within ``table_radius`` of the object.
+    object_cloud: (M, 3) float32, every point of the object cluster (after step 7's smoothing;
+    ``points``' object points are drawn from it).
+    table_cloud: (T, 3) float32, the table inliers within ``table_radius`` of the object (on the
+    plane with ``flatten_table``).
     """
 
     points: np.ndarray
@@ -120,7 +174,18 @@ class PreparedScene:
 
     def heights(self, points: np.ndarray) -> np.ndarray:
         """(K, 3) points -> (K,) signed distance above the table plane."""
-        return np.asarray(points, dtype=np.float64) @ self.table_plane[:3] + self.table_plane[3]
+        return plane_distance(points, self.table_plane)
+
+
+def plane_distance(points: np.ndarray, plane: np.ndarray) -> np.ndarray:
+    """(N, 3) points -> (N,) float64 signed distance n·x + d to a (4,) plane.
+
+    Elementwise rather than a BLAS product, whose threaded sums can differ in the last bit from
+    run to run: the same capture then always gives the same plane, inliers and points.
+    """
+    p = np.asarray(points, dtype=np.float64)
+    plane = np.asarray(plane, dtype=np.float64)
+    return p[:, 0] * plane[0] + p[:, 1] * plane[1] + p[:, 2] * plane[2] + plane[3]
 
 
 def check_units(points: np.ndarray, *, units: str, config: PreprocessConfig) -> None:
@@ -143,6 +208,38 @@ def check_units(points: np.ndarray, *, units: str, config: PreprocessConfig) -> 
         )
 
 
+def _ransac_plane(
+    points: np.ndarray, *, config: PreprocessConfig, rng: np.random.Generator
+) -> np.ndarray:
+    """The (4,) plane through three of ``points`` with the most inliers among a seeded sample of
+    ``ransac_score_points`` of them, over ``ransac_iterations`` seeded triples (NaN if every
+    triple is degenerate). Plain numpy, elementwise: the same cloud and seed give the same plane
+    on every run and machine thread count, which open3d's threaded ``segment_plane`` does not."""
+    p = np.asarray(points, dtype=np.float64)
+    n = len(p)
+    score = p[rng.choice(n, size=min(n, config.ransac_score_points), replace=False)]
+    triples = p[rng.integers(0, n, size=(config.ransac_iterations, 3))]  # (I, 3, 3)
+    normal = np.cross(triples[:, 1] - triples[:, 0], triples[:, 2] - triples[:, 0])
+    size = np.linalg.norm(normal, axis=1)
+    good = size > 1e-12
+    if not good.any():
+        return np.full(4, np.nan)
+    normal = normal[good] / size[good, None]
+    offset = -(normal * triples[good, 0]).sum(axis=1)
+    counts = np.empty(len(normal), dtype=np.int64)
+    for lo in range(0, len(normal), RANSAC_CHUNK):
+        nrm, off = normal[lo : lo + RANSAC_CHUNK], offset[lo : lo + RANSAC_CHUNK]
+        dist = (
+            score[None, :, 0] * nrm[:, None, 0]
+            + score[None, :, 1] * nrm[:, None, 1]
+            + score[None, :, 2] * nrm[:, None, 2]
+            + off[:, None]
+        )
+        counts[lo : lo + RANSAC_CHUNK] = (np.abs(dist) < config.ransac_threshold).sum(axis=1)
+    best = int(np.argmax(counts))  # the first of equal counts
+    return np.concatenate([normal[best], [offset[best]]])
+
+
 def fit_table_plane(
     points: np.ndarray, *, config: PreprocessConfig
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -150,35 +247,31 @@ def fit_table_plane(
 
     Raises ``InputError`` when no plane qualifies as a table (see the module docstring).
     """
-    import open3d as o3d
-
     n = len(points)
     rng = np.random.default_rng(config.seed)
-    subset = points
-    if n > config.ransac_max_points:
-        subset = points[rng.choice(n, size=config.ransac_max_points, replace=False)]
-    if len(subset) < 3:
+    if n < 3:
         raise InputError(f"no table plane found: only {n} points")
-    o3d.utility.random.seed(config.seed)
-    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(subset.astype(np.float64)))
-    model, _ = cloud.segment_plane(
-        distance_threshold=config.ransac_threshold,
-        ransac_n=3,
-        num_iterations=config.ransac_iterations,
-    )
-    plane = np.asarray(model, dtype=np.float64)
+    plane = _ransac_plane(points, config=config, rng=rng)
     norm = np.linalg.norm(plane[:3])
     if not np.isfinite(plane).all() or norm < 1e-9:
         raise InputError("no table plane found (RANSAC returned no plane)")
     plane = plane / norm
-    inliers = np.abs(points @ plane[:3] + plane[3]) < config.ransac_threshold
-    if inliers.sum() >= 3:
-        # Least-squares refit: the normal is the direction of least spread of the inliers.
+    inliers = np.abs(plane_distance(points, plane)) < config.ransac_threshold
+    # Least-squares refits (the normal: the direction of least spread of the inliers) until the
+    # inliers stop changing.
+    for _ in range(PLANE_REFITS):
+        if inliers.sum() < 3:
+            break
         on = points[inliers].astype(np.float64)
         centre = on.mean(axis=0)
-        normal = np.linalg.svd(on - centre, full_matrices=False)[2][-1]
-        plane = np.concatenate([normal, [-normal @ centre]])
-        inliers = np.abs(points @ plane[:3] + plane[3]) < config.ransac_threshold
+        spread = np.einsum("ni,nj->ij", on - centre, on - centre)  # no BLAS: same bits each run
+        normal = np.linalg.eigh(spread)[1][:, 0]
+        plane = np.concatenate([normal, [-(normal * centre).sum()]])
+        refit = np.abs(plane_distance(points, plane)) < config.ransac_threshold
+        settled = np.array_equal(refit, inliers)
+        inliers = refit
+        if settled:
+            break
     if plane[3] < 0:  # the camera (origin) must lie on the positive side
         plane = -plane
     count = int(inliers.sum())
@@ -213,6 +306,67 @@ def _object_cluster(points: np.ndarray, *, config: PreprocessConfig) -> tuple[np
     return np.zeros(0, dtype=np.int64), len(ids)
 
 
+def veil_mask(points: np.ndarray, query: np.ndarray, *, config: PreprocessConfig) -> np.ndarray:
+    """(Q,) bool: which ``query`` rows (indices into ``points``) are veil points (step 5).
+
+    points: (N, 3) camera-frame points of one view (z > 0), the neighbours' pool.
+    """
+    from scipy.spatial import cKDTree
+
+    query = np.asarray(query, dtype=np.int64)
+    if config.veil_angle_deg is None or len(query) == 0 or len(points) <= config.veil_neighbours:
+        return np.zeros(len(query), dtype=bool)
+    p = np.asarray(points, dtype=np.float64)
+    image = p[:, :2] / p[:, 2:3]  # the pinhole image plane at unit focal length
+    tree = cKDTree(image)
+    rng = np.random.default_rng(config.seed)
+    probe = rng.choice(len(p), size=min(len(p), 4096), replace=False)
+    pitch = float(np.median(tree.query(image[probe], k=2)[0][:, 1]))
+    dist, idx = tree.query(image[query], k=config.veil_neighbours + 1)
+    dist, idx = dist[:, 1:], idx[:, 1:]  # drop the point itself
+    found = np.isfinite(dist) & (dist <= config.veil_neighbour_radius * max(pitch, 1e-12))
+    idx = np.where(found, idx, 0)
+    ray = p[query] / np.linalg.norm(p[query], axis=1, keepdims=True)
+    step = p[idx] - p[query][:, None, :]  # (Q, k, 3)
+    along = np.einsum("qkc,qc->qk", step, ray)
+    length = np.linalg.norm(step, axis=2)
+    steep = np.abs(along) >= np.cos(np.radians(config.veil_angle_deg)) * length
+    jump = found & steep & (np.abs(along) > config.veil_min_jump)
+    between = (jump & (along < 0)).any(axis=1) & (jump & (along > 0)).any(axis=1)
+    # A surface seen edge-on or hidden behind another (a fused cloud's back faces) is dense
+    # in space; flying pixels, each at its own depth between the two surfaces, are not.
+    candidates = np.flatnonzero(between)
+    if len(candidates):
+        at = p[query[candidates]]
+        radius = VEIL_DENSITY_PITCHES * pitch * at[:, 2]
+        near = cKDTree(p).query_ball_point(at, r=radius, return_length=True) - 1
+        between[candidates[near >= VEIL_DENSE_COUNT]] = False
+    return between
+
+
+def smooth_points(points: np.ndarray, *, config: PreprocessConfig) -> np.ndarray:
+    """(M, 3) points, each projected onto the least-squares plane of its
+    ``config.smooth_neighbours`` nearest points (itself included), moved at most
+    ``config.smooth_max_shift``; returned as given when smoothing is off or M is too small."""
+    from scipy.spatial import cKDTree
+
+    k = config.smooth_neighbours
+    p = np.asarray(points, dtype=np.float64)
+    if k == 0 or len(p) < k:
+        return np.asarray(points)
+    _, idx = cKDTree(p).query(p, k=k)
+    nb = p[idx]  # (M, k, 3)
+    centre = nb.mean(axis=1)
+    cov = np.einsum("mki,mkj->mij", nb - centre[:, None], nb - centre[:, None])
+    normal = np.linalg.eigh(cov)[1][:, :, 0]  # the direction of least spread
+    offset = np.einsum("mc,mc->m", p - centre, normal)
+    shift = -offset[:, None] * normal
+    size = np.linalg.norm(shift, axis=1, keepdims=True)
+    cap = config.smooth_max_shift
+    shift = np.where(size > cap, shift * (cap / np.maximum(size, 1e-12)), shift)
+    return (p + shift).astype(np.asarray(points).dtype)
+
+
 def resample(points: np.ndarray, *, count: int, rng: np.random.Generator) -> np.ndarray:
     """``count`` rows of (M, 3) ``points``: a subset when M >= count, else all plus repeats."""
     m = len(points)
@@ -231,6 +385,7 @@ def prepare_scene(
     units: the unit the file was read in, for the units check only.
     """
     config = PreprocessConfig() if config is None else config
+    config.validate()
     points = np.asarray(points, dtype=np.float32)
     if points.ndim != 2 or points.shape[1] != 3:
         raise InputError(f"a point cloud must be (N, 3), got {points.shape}")
@@ -249,13 +404,20 @@ def prepare_scene(
             f"{config.max_distance} m ({n_finite} finite points)"
         )
     plane, inliers = fit_table_plane(points, config=config)
-    heights = points @ plane[:3].astype(np.float32) + np.float32(plane[3])
+    heights = plane_distance(points, plane)
     above_mask = (heights > config.object_min_height) & (heights < config.object_max_height)
-    above = points[above_mask]
-    if len(above) == 0:
+    above_index = np.flatnonzero(above_mask)
+    if len(above_index) == 0:
         raise InputError(
             f"no object above the table: no point lies {config.object_min_height * 100:.1f}–"
             f"{config.object_max_height * 100:.0f} cm above the plane"
+        )
+    veil = veil_mask(points, above_index, config=config)
+    above = points[above_index[~veil]]
+    if len(above) == 0:
+        raise InputError(
+            f"no object above the table: all {len(above_index)} points above the plane hang "
+            f"along the camera's rays (flying pixels; preprocess.veil_angle_deg=null keeps them)"
         )
     members, n_clusters = _object_cluster(above, config=config)
     if len(members) == 0:
@@ -279,6 +441,10 @@ def prepare_scene(
             f"too few table points near the object: {len(table)} within "
             f"{config.table_radius} m, need at least {config.min_table_points}"
         )
+    obj = smooth_points(obj, config=config).astype(np.float32)
+    if config.flatten_table:
+        flat = table.astype(np.float64)
+        table = (flat - plane_distance(flat, plane)[:, None] * plane[:3]).astype(np.float32)
     rng = np.random.default_rng(config.seed)
     chosen = np.concatenate(
         [
@@ -296,7 +462,8 @@ def prepare_scene(
         finite_points=n_finite,
         in_range_points=len(points),
         table_inliers=int(inliers.sum()),
-        above_table_points=len(above),
+        above_table_points=len(above_index),
+        veil_points=int(veil.sum()),
         clusters=n_clusters,
         object_points=len(obj),
         table_points_near_object=len(table),

@@ -4,6 +4,7 @@ cluster, the cleaning steps, the resampling rule, and every refusal with its mes
 import numpy as np
 import pytest
 from capture_scenes import BOX, DISTRACTOR_AT, make_scene, to_world
+from scipy.spatial import cKDTree
 
 from s2hgrasp.capture import InputError, PreprocessConfig, prepare_scene
 from s2hgrasp.capture.preprocess import resample
@@ -50,8 +51,15 @@ def test_model_cloud_has_the_trained_counts_and_honest_labels(scene, prepared):
     assert np.all(world[prepared.labels == 1, 2] > 0.008)
     # Shuffled: the labels are not in blocks.
     assert 0.3 < np.mean(prepared.labels[:1000]) < 0.7
-    # Camera frame kept (no re-centring here): points are where the sensor saw them.
-    assert np.all(np.isin(prepared.points.view("V12"), scene.points.view("V12")))
+    # Camera frame kept (no re-centring here): points are where the sensor saw them, moved
+    # only by the noise clean-up (table points onto the plane, object points by at most
+    # smooth_max_shift); without it they are the sensor's own points.
+    gap = cKDTree(scene.points).query(prepared.points)[0]
+    assert gap[prepared.labels == 1].max() <= PreprocessConfig().smooth_max_shift + 1e-6
+    assert gap[prepared.labels == 0].max() <= PreprocessConfig().ransac_threshold
+    as_measured = PreprocessConfig(smooth_neighbours=0, flatten_table=False)
+    raw = prepare_scene(scene.points, config=as_measured)
+    assert np.all(np.isin(raw.points.view("V12"), scene.points.view("V12")))
 
 
 def test_table_points_are_cropped_around_the_object(scene):

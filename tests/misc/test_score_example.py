@@ -74,3 +74,42 @@ def test_true_surface_points_lie_on_the_mesh_placed_in_the_camera_frame(score_ex
 class SimpleMesh:
     def __init__(self, vertices, faces):
         self.vertices, self.faces = vertices, faces
+
+
+def test_the_sensor_options_change_the_render_as_they_say(score_example):
+    from s2hgrasp.capture.example import duck_mesh
+    from s2hgrasp.data.builder import table_plane_in_camera
+
+    v, f = duck_mesh()
+    clean, extrinsic = score_example._render(v, f, "example")
+    flat, _ = score_example._render(v, f, "example", score_example.Sensor(depth_noise=0.0))
+    flying, _ = score_example._render(v, f, "example", score_example.Sensor(flying_pixels=1.0))
+    assert clean.shape == flat.shape == flying.shape  # the same pixels return
+    # Without noise the table points lie on the table to the millimetre quantisation.
+    plane = table_plane_in_camera(extrinsic)
+    heights = flat @ plane[:3] + plane[3]
+    on_table = heights < 0.003
+    assert np.abs(heights[on_table]).max() < 0.002
+    assert np.abs(heights[on_table]).max() < np.abs((clean @ plane[:3] + plane[3])[on_table]).max()
+    # Flying pixels: points hang in the air between the duck and the table behind it.
+    from s2hgrasp.geometry import MeshQuery
+
+    duck = MeshQuery(v, f, nthreads=1)
+
+    def off_both(cloud):
+        world = (cloud.astype(np.float64) - extrinsic[:3, 3]) @ extrinsic[:3, :3]
+        return int(((duck.distance(world) > 0.01) & (world[:, 2] > 0.01)).sum())
+
+    assert off_both(clean) == 0 and off_both(flying) > 20
+
+
+def test_csv_rows_read_back(score_example, tmp_path):
+    import csv
+
+    row = tuple(float(i) for i in range(len(score_example.COLUMNS)))
+    path = tmp_path / "scores.csv"
+    score_example._write_csv(str(path), [("refined", "far", "duck", row)])
+    with open(path, newline="") as fh:
+        (read,) = list(csv.DictReader(fh))
+    assert (read["mode"], read["camera"], read["scene"]) == ("refined", "far", "duck")
+    assert [float(read[c]) for c in score_example.COLUMNS] == list(row)
