@@ -47,6 +47,7 @@ def main(argv: list[str] | None = None) -> int:
     metrics = args.metric or list(METRICS)
     import numpy as np
 
+    from s2hgrasp.evaluation.paired import paired_intervals
     from s2hgrasp.evaluation.records import read_records_csv
     from s2hgrasp.metrics import GraspMetrics
 
@@ -77,13 +78,9 @@ def main(argv: list[str] | None = None) -> int:
             continue
         d = np.array([float(a) - float(b) for a, b, _ in pairs])
         obj = np.array([objects[o] for _, _, o in pairs])
-        scene_means = d[rng.integers(0, len(d), (args.samples, len(d)))].mean(axis=1)
-        sums = np.bincount(obj, weights=d, minlength=len(objects))
-        counts = np.bincount(obj, minlength=len(objects)).astype(float)
-        pick = rng.integers(0, len(objects), (args.samples, len(objects)))
-        object_means = sums[pick].sum(axis=1) / np.maximum(counts[pick].sum(axis=1), 1.0)
-        lo_s, hi_s = np.percentile(scene_means, [2.5, 97.5])
-        lo_o, hi_o = np.percentile(object_means, [2.5, 97.5])
+        (lo_s, hi_s), (lo_o, hi_o) = paired_intervals(
+            d, obj, samples=args.samples, rng=rng, num_groups=len(objects)
+        )
         print(
             f"{metric}: {d.mean():+.3f} (scenes {lo_s:+.3f} to {hi_s:+.3f}; "
             f"objects {lo_o:+.3f} to {hi_o:+.3f}; n {len(d)})"

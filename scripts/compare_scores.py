@@ -43,30 +43,6 @@ def read_scores(path: Path, *, mode: str | None) -> dict[tuple[str, str, str], d
     return out
 
 
-def paired_intervals(
-    diff, groups, *, samples: int, seed: int
-) -> tuple[tuple[float, float], tuple[float, float]]:
-    """95 % percentile-bootstrap intervals of mean(diff): over rows, and over ``groups``.
-
-    diff: (n,) float paired differences; groups: (n,) labels (rows of one object share one).
-    """
-    import numpy as np
-
-    diff = np.asarray(diff, dtype=np.float64)
-    rng = np.random.default_rng(seed)
-    n = len(diff)
-    by_row = diff[rng.integers(0, n, size=(samples, n))].mean(axis=1)
-    labels, index = np.unique(np.asarray(groups), return_inverse=True)
-    sums = np.bincount(index, weights=diff, minlength=len(labels))
-    counts = np.bincount(index, minlength=len(labels)).astype(np.float64)
-    pick = rng.integers(0, len(labels), size=(samples, len(labels)))
-    by_group = sums[pick].sum(axis=1) / counts[pick].sum(axis=1)
-    return (
-        (float(np.percentile(by_row, 2.5)), float(np.percentile(by_row, 97.5))),
-        (float(np.percentile(by_group, 2.5)), float(np.percentile(by_group, 97.5))),
-    )
-
-
 @main_wrapper("compare_scores.py")
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -93,6 +69,9 @@ def main(argv: list[str] | None = None) -> int:
         fail(f"--metric: no column {', '.join(unknown)} in both files")
     import numpy as np
 
+    from s2hgrasp.evaluation.paired import paired_intervals
+
+    objects_of = np.unique([k[2] for k in keys], return_inverse=True)[1]
     print(
         f"{len(keys)} paired rows ({len(set(a) - set(b))} only in A, {len(set(b) - set(a))} only "
         f"in B), {len({k[2] for k in keys})} objects"
@@ -111,7 +90,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{name:16s} skipped: not a number in every paired row")
             continue
         rows, objects = paired_intervals(
-            va - vb, [k[2] for k in keys], samples=args.samples, seed=args.seed
+            va - vb, objects_of, samples=args.samples, rng=np.random.default_rng(args.seed)
         )
         by_rows = f"{rows[0]:.3f} to {rows[1]:.3f}"
         by_objects = f"{objects[0]:.3f} to {objects[1]:.3f}"

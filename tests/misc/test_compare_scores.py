@@ -4,7 +4,6 @@ bootstrap intervals checked against analytic answers, and its refusals."""
 from __future__ import annotations
 
 import csv
-import importlib.util
 import subprocess
 import sys
 from pathlib import Path
@@ -17,15 +16,8 @@ COLUMNS = ("depth_cm", "volume_cm3", "contact_pct", "three_tips_pct", "displacem
 
 
 @pytest.fixture(scope="module")
-def compare():
-    spec = importlib.util.spec_from_file_location(
-        "compare_scores_under_test", REPO / "scripts" / "compare_scores.py"
-    )
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module
-    spec.loader.exec_module(module)
-    yield module
-    del sys.modules[spec.name]
+def compare(load_script):
+    return load_script("compare_scores")
 
 
 def _write(path, rows):
@@ -61,10 +53,14 @@ def test_a_constant_shift_is_the_difference_and_its_intervals(tmp_path, compare,
     assert disp.split()[3] == "-2.000"
 
 
-def test_intervals_match_the_normal_approximation(compare):
+def test_intervals_match_the_normal_approximation():
+    from s2hgrasp.evaluation.paired import paired_intervals
+
     rng = np.random.default_rng(1)
     diff = rng.normal(0.5, 2.0, size=400)
-    rows, objects = compare.paired_intervals(diff, np.arange(400), samples=4000, seed=0)
+    rows, objects = paired_intervals(
+        diff, np.arange(400), samples=4000, rng=np.random.default_rng(0)
+    )
     half = 1.96 * diff.std(ddof=1) / np.sqrt(len(diff))
     for lo, hi in (rows, objects):  # one row per object: both resample the same units
         assert lo < diff.mean() < hi
@@ -72,8 +68,8 @@ def test_intervals_match_the_normal_approximation(compare):
     # Rows in pairs of equal values (one object seen twice): resampling rows is too narrow by
     # about sqrt(2); resampling objects is not.
     twice = np.repeat(diff[:200], 2)
-    rows, objects = compare.paired_intervals(
-        twice, np.repeat(np.arange(200), 2), samples=4000, seed=0
+    rows, objects = paired_intervals(
+        twice, np.repeat(np.arange(200), 2), samples=4000, rng=np.random.default_rng(0)
     )
     half = 1.96 * diff[:200].std(ddof=1) / np.sqrt(200)
     assert (objects[1] - objects[0]) / 2 == pytest.approx(half, rel=0.1)

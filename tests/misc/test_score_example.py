@@ -3,9 +3,7 @@ see the same object on the same table from where they say."""
 
 from __future__ import annotations
 
-import importlib.util
 import math
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -15,15 +13,8 @@ REPO = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture(scope="module")
-def score_example():
-    spec = importlib.util.spec_from_file_location(
-        "score_example_under_test", REPO / "scripts" / "score_example.py"
-    )
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module
-    spec.loader.exec_module(module)
-    yield module
-    del sys.modules[spec.name]
+def score_example(load_script):
+    return load_script("score_example")
 
 
 def test_the_example_camera_renders_the_shipped_capture(score_example, monkeypatch):
