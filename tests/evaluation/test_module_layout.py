@@ -1,5 +1,5 @@
-"""The evaluation modules import each other in one direction only (scenes and records first,
-then report, then run and holding), and a record's CSV columns hold exactly the fields of
+"""The evaluation modules import each other in one direction only (scenes, records and paired
+first, then report, then run and holding), and a record's CSV columns hold exactly the fields of
 GraspMetrics."""
 
 import ast
@@ -19,6 +19,7 @@ ALLOWED = {
     "benchmark": set(),
     "denoiser": set(),
     "holding": {"report"},
+    "paired": set(),
 }
 
 
