@@ -84,8 +84,8 @@ def main(argv: list[str] | None = None) -> int:
         try:
             va = np.array([float(a[k][name]) for k in keys])
             vb = np.array([float(b[k][name]) for k in keys])
-        except ValueError:
-            fail(f"column {name}: a value that is not a number")
+        except (TypeError, ValueError):  # TypeError: a short row (DictReader fills in None)
+            fail(f"column {name}: a value that is not a number, or a row that is cut short")
         if not (np.isfinite(va).all() and np.isfinite(vb).all()):
             print(f"{name:16s} skipped: not a number in every paired row")
             continue

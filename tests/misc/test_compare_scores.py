@@ -114,6 +114,17 @@ def test_missing_values_are_skipped_with_a_note(tmp_path, compare, capsys):
             ],
             "no column speed",
         ),
+        (
+            lambda d: [
+                str(_write(d / "p.csv", [("refined", "far", "obj0", 1.0)])),
+                str(d / "p.csv"),
+                "--metric",
+                "depth_cm",
+                "--metric",
+                "volume_cm3",
+            ],
+            "cut short",
+        ),
     ],
 )
 def test_bad_input_is_one_line_and_status_2(tmp_path, make, message):
