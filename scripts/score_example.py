@@ -141,7 +141,7 @@ def _render(
     vertices: np.ndarray,
     faces: np.ndarray,
     camera: str = "example",
-    sensor: Sensor | None = None,
+    sensor: Sensor = Sensor(),
 ) -> tuple[np.ndarray, np.ndarray]:
     """A mesh standing on z = 0 seen by one of :data:`CAMERAS` with the example capture's sensor
     model (depth noise, millimetre quantisation), or ``sensor``'s noise and flying pixels:
@@ -161,7 +161,6 @@ def _render(
     eye = np.array([target[0] + d * math.cos(phi), target[1] + d * math.sin(phi), 0.0])
     eye[2] = height
     extrinsic = look_at(eye=eye, target=target)
-    sensor = Sensor() if sensor is None else sensor
     noise = p["depth_noise_std"] if sensor.depth_noise is None else sensor.depth_noise
     render = caster.render(
         intrinsics=intr,
@@ -182,15 +181,13 @@ def _render(
 
 
 def _scenes(
-    procedural: int, real: int = 0, camera: str = "example", sensor: Sensor | None = None
+    procedural: int, real: int = 0, camera: str = "example", sensor: Sensor = Sensor()
 ) -> list[tuple[str, np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
     """(name, cloud, mesh vertices (world), faces, extrinsic) of the duck and the objects, seen
     by ``camera`` (one of :data:`CAMERAS`) through ``sensor`` (the example's by default)."""
     from s2hgrasp.capture.example import duck_mesh
     from s2hgrasp.capture.io import read_capture
     from s2hgrasp.objects import make_object
-
-    sensor = Sensor() if sensor is None else sensor
 
     v, f = duck_mesh()
     cloud, extrinsic = _render(v, f, camera, sensor)

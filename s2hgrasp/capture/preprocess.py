@@ -335,12 +335,15 @@ def veil_mask(points: np.ndarray, query: np.ndarray, *, config: PreprocessConfig
     between = (jump & (along < 0)).any(axis=1) & (jump & (along > 0)).any(axis=1)
     # A surface seen edge-on or hidden behind another (a fused cloud's back faces) is dense
     # in space; flying pixels, each at its own depth between the two surfaces, are not.
-    candidates = np.flatnonzero(between)
-    if len(candidates):
-        at = p[query[candidates]]
-        radius = VEIL_DENSITY_PITCHES * pitch * at[:, 2]
-        near = cKDTree(p).query_ball_point(at, r=radius, return_length=True) - 1
-        between[candidates[near >= VEIL_DENSE_COUNT]] = False
+    # The ball of radius r round a point at depth z lies within (sqrt 2 + |u| + |v|) r / (z - r)
+    # of its image point (u, v), so the image tree's neighbours hold every point of the ball.
+    for c in np.flatnonzero(between):
+        at, u = p[query[c]], image[query[c]]
+        radius = VEIL_DENSITY_PITCHES * pitch * at[2]
+        reach = (np.sqrt(2.0) + np.abs(u).sum()) * radius / (at[2] - radius)
+        ring = np.asarray(tree.query_ball_point(u, r=reach), dtype=np.int64)
+        near = int((np.linalg.norm(p[ring] - at, axis=1) <= radius).sum()) - 1
+        between[c] = near < VEIL_DENSE_COUNT
     return between
 
 
@@ -441,7 +444,7 @@ def prepare_scene(
             f"too few table points near the object: {len(table)} within "
             f"{config.table_radius} m, need at least {config.min_table_points}"
         )
-    obj = smooth_points(obj, config=config).astype(np.float32)
+    obj = smooth_points(obj, config=config)  # float32 in, float32 out
     if config.flatten_table:
         flat = table.astype(np.float64)
         table = (flat - plane_distance(flat, plane)[:, None] * plane[:3]).astype(np.float32)
