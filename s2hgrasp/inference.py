@@ -6,6 +6,9 @@ guidance and refinement of ``config.guidance``) on one camera-frame cloud and po
 layer the model was built with, so the meshes are those of the hand the model predicts
 parameters for. A fixed ``seed`` gives the same grasps for the same cloud (the start noise, any
 η > 0 noise and the energy's point subset come from one seeded ``torch.Generator``).
+``view_rotation=R`` samples in the frame ``R @ x`` of a levelled camera at the same place
+(``s2hgrasp.capture.preprocess.PreparedScene.view_rotation``) and turns the grasps back, so the
+result is always in the frame of the cloud given.
 """
 
 from __future__ import annotations
@@ -16,7 +19,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from s2hgrasp.hand.params import HAND_DIM
+from s2hgrasp.hand.params import HAND_DIM, transform_hand_params
 from s2hgrasp.sampling import DiffusionGraspModel, SamplingConfig, sample_grasps
 
 __all__ = ["GraspResult", "generate_grasps"]
@@ -65,6 +68,7 @@ def generate_grasps(
     seed: int = 0,
     point_labels: np.ndarray | None = None,
     table_plane: np.ndarray | None = None,
+    view_rotation: np.ndarray | None = None,
 ) -> GraspResult:
     """Sample ``num`` grasps for one scene.
 
@@ -73,6 +77,8 @@ def generate_grasps(
     config: solver, steps, η and guidance (None: ``SamplingConfig()``, guidance on).
     point_labels: (N,) 1 object / 0 table (e.g. from the capture's table segmentation), or None.
     table_plane: (4,) n·x + d = 0, n up (e.g. the capture's RANSAC plane), or None.
+    view_rotation: (3, 3) rotation R: sample in the frame ``R @ x`` (the cloud, its table plane)
+    and return the grasps (hands, meshes, regressed plane) in the cloud's frame; None: as given.
     """
     config = SamplingConfig() if config is None else config
     points = torch.as_tensor(np.asarray(cloud), dtype=torch.float32)
@@ -80,6 +86,24 @@ def generate_grasps(
         raise ValueError(f"cloud must be a non-empty (N, 3) array, got {tuple(points.shape)}")
     if num < 1:
         raise ValueError(f"num must be >= 1, got {num}")
+    rot = None
+    if view_rotation is not None:
+        rot = np.asarray(view_rotation, dtype=np.float64)
+        if (
+            rot.shape != (3, 3)
+            or not np.allclose(rot @ rot.T, np.eye(3), atol=1e-6)
+            or np.linalg.det(rot) < 0
+        ):
+            raise ValueError("view_rotation must be a (3, 3) rotation matrix")
+        if np.array_equal(rot, np.eye(3)):
+            rot = None  # exactly as given: no round trip through the rotation's arithmetic
+    if rot is not None:
+        # Elementwise, not a BLAS product: the same cloud must give the same bits every run.
+        flat = points.double().cpu().numpy()
+        points = torch.as_tensor((flat[:, None, :] * rot[None]).sum(axis=2), dtype=torch.float32)
+        if table_plane is not None:
+            tp = np.asarray(table_plane, dtype=np.float64)
+            table_plane = np.concatenate([rot @ tp[:3], tp[3:]])
     device = next(model.parameters()).device
     labels = plane = None
     if point_labels is not None:
@@ -107,6 +131,16 @@ def generate_grasps(
         eta = d.eta if config.eta is None else float(config.eta)
     hand = model.hand
     dtype = next((t.dtype for t in hand.buffers() if t.is_floating_point()), torch.float32)
+    regressed = out.table_plane
+    if rot is not None:  # back to the cloud's frame: x = Rᵀ x_level
+        back = torch.as_tensor(rot.T, dtype=H.dtype, device=H.device)
+        with torch.no_grad():
+            H = transform_hand_params(
+                H, rotation=back[None], translation=torch.zeros_like(H[:1, :3]), hand=hand
+            )
+        if regressed is not None:
+            n = regressed[..., :3] @ back.to(regressed.dtype).T
+            regressed = torch.cat([n, regressed[..., 3:]], dim=-1)
     with torch.no_grad():
         posed = hand.forward_vector(H.to(dtype))
     g = out.guidance
@@ -119,7 +153,7 @@ def generate_grasps(
         vertices=posed.vertices.float().cpu().numpy(),
         faces=hand.faces.cpu().numpy().astype(np.int64),
         joints=posed.joints.float().cpu().numpy(),
-        table_plane=np1(out.table_plane),
+        table_plane=np1(regressed),
         seed=int(seed),
         steps=steps,
         eta=eta,

@@ -552,6 +552,7 @@ def guidance_rows(*, device: torch.device, repeats: int, num_grasps: int = 16) -
                 seed=round_,
                 point_labels=scene.labels,
                 table_plane=scene.table_plane,
+                view_rotation=scene.view_rotation,
             )
             if device.type == "cuda":
                 torch.cuda.synchronize()

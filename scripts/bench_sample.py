@@ -79,6 +79,7 @@ def main(argv: list[str] | None = None) -> int:
             seed=0,
             point_labels=scene.labels,
             table_plane=scene.table_plane,
+            view_rotation=scene.view_rotation,
         )
         t2 = time.perf_counter()
         with tempfile.TemporaryDirectory() as tmp:

@@ -30,9 +30,12 @@ the same colours); grasps.json's per_cloud_diversity gives the spread of the K g
 spread, mean pairwise rotation, in-cloud σ², distinct grasps at 2 cm / 30°). When the default
 model's K grasps are near-copies (at most 2 distinct of 4 or more), a printed note names the
 second shipped model and its settings file, which draw different grasps; grasps.json's
-viewpoint gives the camera's distance from the object points and its elevation above the
-table, and when the default model sees the object from lower than its training cameras (27°)
-a printed note names the second model too, which was trained on cameras at 10–75°. An existing DIR
+viewpoint gives the camera's distance from the object points, its elevation above the
+table, its roll and how far the object lies off its axis (a capture from a camera held turned or
+aimed past the object is sampled in the view of an upright camera aimed at the object and the
+grasps turned back; ``preprocess.level_view``), and when the default model sees the object from
+lower than its training cameras (27°) a printed note names the second model too, which was
+trained on cameras at 10–75°. An existing DIR
 is replaced only with --overwrite, and only when sample.py wrote it (then only its own files
 are replaced). Bad input exits with status 2 and one line on stderr, and writes nothing.
 """
@@ -118,6 +121,9 @@ def _check_args(args: argparse.Namespace) -> None:
     check_writable_dir(args.out)
 
 
+# A levelled view this far from the capture's own is named in the camera line.
+LEVELLED_NOTE_DEG = 5.0
+
 # The lowest elevation of the cameras the default model was trained on (the paper's lowest
 # ring, 27° above the table); below it, on the medium benchmark's random cameras, its refined
 # hands touched the object less often (68% of scenes below 22°, 100% above 32°).
@@ -201,6 +207,13 @@ def main(argv: list[str] | None = None) -> int:
     print(
         f"camera: {view['distance_m']:.2f} m from the object points, "
         f"{view['elevation_deg']:.0f}° above the table"
+        + (
+            f"; held turned {view['roll_deg']:.0f}° about its axis with the object "
+            f"{view['object_off_axis_deg']:.0f}° off it, sampled as if upright and aimed at the "
+            f"object ({view['levelled_turn_deg']:.0f}° turn)"
+            if view["levelled_turn_deg"] >= LEVELLED_NOTE_DEG
+            else ""
+        )
     )
     hint = _low_camera_hint(view["elevation_deg"], args.checkpoint)
     if hint is not None:

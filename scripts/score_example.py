@@ -80,10 +80,16 @@ REAL_MESHES = (
 class Sensor:
     """The depth sensor of the rendered captures: Gaussian depth noise (metres at 1 m, growing as
     z²; None: the example capture's) and the probability of a flying pixel at a depth edge
-    (``s2hgrasp.scenes.sensor.add_flying_pixels``; 0: none, as in the example)."""
+    (``s2hgrasp.scenes.sensor.add_flying_pixels``; 0: none, as in the example), and how it is
+    held: turned by ``roll_deg`` about its optical axis (0: image up is world up, as every
+    dataset camera; 90: a phone held in portrait) and aimed ``aim_offset`` metres to the right
+    of the object's box centre, level (0: at it, as every dataset camera; the object then lies
+    off the image centre)."""
 
     depth_noise: float | None = None
     flying_pixels: float = 0.0
+    roll_deg: float = 0.0
+    aim_offset: float = 0.0
 
 
 def _real_mesh(name: str, size: float) -> tuple[np.ndarray, np.ndarray]:
@@ -160,7 +166,13 @@ def _render(
     target = 0.5 * (vertices.min(axis=0) + vertices.max(axis=0))
     eye = np.array([target[0] + d * math.cos(phi), target[1] + d * math.sin(phi), 0.0])
     eye[2] = height
-    extrinsic = look_at(eye=eye, target=target)
+    right = np.array([-math.sin(phi), math.cos(phi), 0.0])  # seen from eye, to the right
+    extrinsic = look_at(eye=eye, target=target + sensor.aim_offset * right)
+    if sensor.roll_deg:
+        a = math.radians(sensor.roll_deg)
+        roll = np.eye(4)
+        roll[:2, :2] = [[math.cos(a), math.sin(a)], [-math.sin(a), math.cos(a)]]
+        extrinsic = roll @ extrinsic
     noise = p["depth_noise_std"] if sensor.depth_noise is None else sensor.depth_noise
     render = caster.render(
         intrinsics=intr,
@@ -362,6 +374,20 @@ def main(argv: list[str] | None = None) -> int:
         help="probability of a flying pixel at each depth-edge pixel of the renders (default 0)",
     )
     p.add_argument(
+        "--camera-roll",
+        type=float,
+        default=0.0,
+        metavar="DEG",
+        help="turn every camera by DEG about its optical axis (default 0; 90: portrait)",
+    )
+    p.add_argument(
+        "--camera-aim-offset",
+        type=float,
+        default=0.0,
+        metavar="M",
+        help="aim every camera M metres to the right of the object (default 0)",
+    )
+    p.add_argument(
         "--preprocess-set",
         action="append",
         default=[],
@@ -381,6 +407,10 @@ def main(argv: list[str] | None = None) -> int:
         fail(f"--depth-noise must be >= 0, got {args.depth_noise}")
     if not 0.0 <= args.flying_pixels <= 1.0:
         fail(f"--flying-pixels must be in [0, 1], got {args.flying_pixels}")
+    if not math.isfinite(args.camera_roll):
+        fail(f"--camera-roll must be finite, got {args.camera_roll}")
+    if not (math.isfinite(args.camera_aim_offset) and abs(args.camera_aim_offset) <= 0.5):
+        fail(f"--camera-aim-offset must be within ±0.5 m, got {args.camera_aim_offset}")
     if not 0 <= args.real <= len(REAL_MESHES):
         fail(f"--real must be between 0 and {len(REAL_MESHES)}")
     cameras = [c.strip() for c in args.cameras.split(",") if c.strip()]
@@ -434,7 +464,12 @@ def main(argv: list[str] | None = None) -> int:
     faces = model.hand.faces.cpu().numpy()
     scenes = []
     for camera in cameras:
-        sensor = Sensor(depth_noise=args.depth_noise, flying_pixels=args.flying_pixels)
+        sensor = Sensor(
+            depth_noise=args.depth_noise,
+            flying_pixels=args.flying_pixels,
+            roll_deg=args.camera_roll,
+            aim_offset=args.camera_aim_offset,
+        )
         for name, cloud, v, f, extrinsic in _scenes(args.procedural, args.real, camera, sensor):
             scene = prepare_scene(cloud, units="m", config=preprocess)
             mesh = SimpleNamespace(vertices=v, faces=f)
@@ -474,6 +509,7 @@ def main(argv: list[str] | None = None) -> int:
                     seed=args.seed,
                     point_labels=scene.labels,
                     table_plane=scene.table_plane,
+                    view_rotation=scene.view_rotation,
                 )
             wall = time.perf_counter() - t0
             m = score_grasps(

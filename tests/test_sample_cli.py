@@ -19,8 +19,10 @@ import trimesh
 from PIL import Image
 
 from s2hgrasp.capture.pipeline import SampleConfig, sample_capture
+from s2hgrasp.capture.preprocess import PreprocessConfig
 from s2hgrasp.engine.checkpoint import TrainState, save_checkpoint
 from s2hgrasp.engine.config import TrainConfig
+from s2hgrasp.guidance.config import GuidanceConfig
 from s2hgrasp.models.s2hgrasp_net import S2HGraspConfig, build_model
 from s2hgrasp.models.synthetic import tiny_model_config
 from s2hgrasp.pretrained import EDM_CHECKPOINT, HOLDING_CRITIC, SHIPPED_CHECKPOINT
@@ -426,3 +428,35 @@ def test_select_critic_reports_each_grasps_probability_and_keeps_the_likeliest(t
     ]
     assert all(0.0 <= p <= 1.0 for p in p_all) and len(set(p_all)) > 1, p_all
     assert sorted(p_best) == pytest.approx(sorted(p_all)[-4:], abs=1e-6)
+
+
+def test_a_capture_from_a_camera_held_in_portrait_gets_the_upright_captures_grasps(tmp_path):
+    """The example turned 90° about the optical axis (a phone in portrait): levelled, the shipped
+    model draws the upright capture's grasps, turned; sampled as it comes (``level_view=none``),
+    it draws other ones, which is what the levelling is for."""
+    from s2hgrasp.capture.pipeline import load_sampling_model
+
+    model = load_sampling_model(SHIPPED_CHECKPOINT)
+    Q = np.array([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])  # exact in float32
+    np.save(tmp_path / "portrait.npy", read_example() @ Q.T.astype(np.float32))
+
+    def wrists(path, name, **preprocess):
+        cfg = SampleConfig(
+            num=4,
+            sampling=SamplingConfig(guidance=GuidanceConfig(mode="none")),
+            render_png=False,
+            preprocess=PreprocessConfig(**preprocess),
+        )
+        done = sample_capture(input_path=path, out_dir=tmp_path / name, model=model, config=cfg)
+        return done, done.grasps.joints[:, 0].astype(np.float64)
+
+    upright, w_up = wrists(EXAMPLE, "upright")
+    portrait, w_portrait = wrists(tmp_path / "portrait.npy", "portrait")
+    _, w_as_is = wrists(tmp_path / "portrait.npy", "as_is", level_view="none")
+    view = portrait.record["viewpoint"]
+    assert abs(view["roll_deg"]) == pytest.approx(90.0, abs=1.0)
+    assert view["levelled_turn_deg"] == pytest.approx(90.0, abs=2.0)
+    assert abs(upright.record["viewpoint"]["roll_deg"]) < 1.0
+    back = w_portrait @ Q  # into the upright capture's frame
+    assert np.linalg.norm(back - w_up, axis=1).max() < 0.002
+    assert np.linalg.norm(w_as_is @ Q - w_up, axis=1).min() > 0.02

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import os
 import shutil
 import tempfile
@@ -241,13 +242,28 @@ def _render_png(path: Path, *, scene: PreparedScene, grasps: GraspResult) -> Non
     save_png(image=image, path=path)
 
 
-def _viewpoint_block(scene: PreparedScene) -> dict[str, float]:
-    """Where the capture's camera stood: its distance from the object points' centroid (m) and
-    its elevation above the fitted table plane (degrees)."""
+def _viewpoint_block(scene: PreparedScene) -> dict[str, Any]:
+    """Where the capture's camera stood and how it was held: its distance from the object points'
+    centroid (m), its elevation above the fitted table plane, its roll (the angle in the image
+    from the image's up to the table's up; 0 for an upright camera, ±90 in portrait) and how far
+    off its optical axis the object lies (degrees), and the rotation to the levelled view the
+    model sampled in (``PreprocessConfig.level_view``)."""
     from s2hgrasp.scenes.cameras import viewpoint
 
     distance, elevation = viewpoint(object_points=scene.object_cloud, table_plane=scene.table_plane)
-    return {"distance_m": distance, "elevation_deg": elevation}
+    n = np.asarray(scene.table_plane, dtype=np.float64)[:3]
+    centre = scene.object_cloud.astype(np.float64).mean(axis=0)
+    off_axis = math.degrees(math.atan2(math.hypot(centre[0], centre[1]), centre[2]))
+    R = np.asarray(scene.view_rotation, dtype=np.float64)
+    turn = math.degrees(math.acos(min(1.0, max(-1.0, (np.trace(R) - 1.0) / 2.0))))
+    return {
+        "distance_m": distance,
+        "elevation_deg": elevation,
+        "roll_deg": math.degrees(math.atan2(-n[0], -n[1])),
+        "object_off_axis_deg": off_axis,
+        "levelled_turn_deg": turn,
+        "view_rotation": R.tolist(),
+    }
 
 
 def write_outputs(
@@ -383,6 +399,7 @@ def sample_capture(
         seed=config.seed,
         point_labels=scene.labels,
         table_plane=scene.table_plane,
+        view_rotation=scene.view_rotation,
     )
     header = {
         "input": {

@@ -48,8 +48,27 @@ clear failure:
    replacement when a set has enough points, else all of them plus repeats drawn with
    replacement; shuffle, so order reveals no label.
 
-The cloud stays in the camera frame: the model re-centres internally (docs/design.md), so no
-transform is applied here. Everything random is seeded by ``seed``.
+9. the view: every training view comes from a camera held upright (image up is world up) and
+   aimed at the object. ``level_view`` (``s2hgrasp.scenes.cameras.level_view``) gives the
+   rotation R to a virtual camera at the same place that looks at the object points' centroid
+   with the table normal up in its image ("aim", the default), or that only turns about the
+   optical axis until the normal points up ("roll"), or none ("none"). Seen from the same place
+   the points are the same; only their frame differs, so the model samples in the levelled
+   frame and the grasps are turned back (``generate_grasps(view_rotation=R)``). With
+   ``centre_table`` (the function of that name) the table is the one the camera would have
+   seen aimed at the object: a training camera aims at its object, so its table reaches as far
+   on every side of it, and the model re-centres on the whole cloud's centroid. The table
+   points outside that window are dropped and its part the capture never saw is filled with
+   points of the fitted plane (a flat table is what training views show there); a capture
+   whose object lies near its image centre is left as it is. A phone held in portrait, a
+   tilted hand-held camera and an object near the edge of the image then reach the model as
+   the views it was trained on. A turn under ``level_min_turn_deg`` (2°) is not applied: a
+   camera aimed at its object's box centre, as every training camera is, has the visible
+   points' centroid about that far off its axis. R is computed, and the
+   table window set, right after step 6; steps 7 and 8 then work on the result.
+
+The cloud stays in the camera frame (R is returned beside it): the model re-centres internally
+(docs/design.md). Everything random is seeded by ``seed``.
 """
 
 from __future__ import annotations
@@ -59,6 +78,7 @@ import dataclasses
 import numpy as np
 
 from s2hgrasp.capture.errors import InputError
+from s2hgrasp.scenes.cameras import LEVEL_VIEW_MODES, level_view
 
 __all__ = [
     "PreparedScene",
@@ -66,12 +86,16 @@ __all__ = [
     "PreprocessStats",
     "check_units",
     "fit_table_plane",
+    "centre_table",
     "plane_distance",
     "prepare_scene",
     "resample",
     "smooth_points",
     "veil_mask",
 ]
+
+# Step 9: sides of the table window that differ by at most this share are left as they are.
+TABLE_WINDOW_SLACK = 0.1
 
 LABEL_TABLE = 0
 LABEL_OBJECT = 1
@@ -115,6 +139,12 @@ class PreprocessConfig:
     smooth_neighbours: int = 16  # 0: object points as measured
     smooth_max_shift: float = 0.005
     flatten_table: bool = True
+    level_view: str = "aim"  # "aim" | "roll" | "none" (step 9)
+    # A levelled view turned less than this (degrees) from the capture's is not applied: a
+    # camera aimed at its object's box centre, as every training camera is, has the visible
+    # points' centroid up to about this far off its axis, so such a capture is one of theirs.
+    level_min_turn_deg: float = 2.0
+    centre_table: bool = True  # step 9: the table window left and right of the object alike
     seed: int = 0
 
     def validate(self) -> None:
@@ -135,6 +165,14 @@ class PreprocessConfig:
             raise ValueError(f"smooth_neighbours must be 0 or >= 4, got {self.smooth_neighbours}")
         if not self.smooth_max_shift >= 0.0:
             raise ValueError(f"smooth_max_shift must be >= 0, got {self.smooth_max_shift}")
+        if not 0.0 <= self.level_min_turn_deg < 180.0:
+            raise ValueError(
+                f"level_min_turn_deg must be in [0, 180), got {self.level_min_turn_deg}"
+            )
+        if self.level_view not in LEVEL_VIEW_MODES:
+            raise ValueError(
+                f"level_view must be one of {', '.join(LEVEL_VIEW_MODES)}, got {self.level_view!r}"
+            )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -163,6 +201,9 @@ class PreparedScene:
     ``points``' object points are drawn from it).
     table_cloud: (T, 3) float32, the table inliers within ``table_radius`` of the object (on the
     plane with ``flatten_table``).
+    view_rotation: (3, 3) float64 R of step 9: the model samples in the levelled frame
+    ``R @ x`` (``s2hgrasp.inference.generate_grasps(view_rotation=R)``, which turns the grasps
+    back).
     """
 
     points: np.ndarray
@@ -171,6 +212,7 @@ class PreparedScene:
     object_cloud: np.ndarray
     table_cloud: np.ndarray
     stats: PreprocessStats
+    view_rotation: np.ndarray = dataclasses.field(default_factory=lambda: np.eye(3))
 
     def heights(self, points: np.ndarray) -> np.ndarray:
         """(K, 3) points -> (K,) signed distance above the table plane."""
@@ -370,6 +412,73 @@ def smooth_points(points: np.ndarray, *, config: PreprocessConfig) -> np.ndarray
     return (p + shift).astype(np.asarray(points).dtype)
 
 
+def _turn_onto(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(3, 3) the shortest rotation taking the direction ``a`` onto ``b`` (neither zero, not
+    opposite)."""
+    a = np.asarray(a, dtype=np.float64) / np.linalg.norm(a)
+    b = np.asarray(b, dtype=np.float64) / np.linalg.norm(b)
+    v, cos = np.cross(a, b), float(a @ b)
+    vx = np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+    return np.eye(3) + vx + vx @ vx / (1.0 + cos)
+
+
+def centre_table(
+    table: np.ndarray,
+    *,
+    plane: np.ndarray,
+    centre: np.ndarray,
+    seen: np.ndarray,
+    radius: float,
+    slack: float = TABLE_WINDOW_SLACK,
+) -> np.ndarray:
+    """The table points the capture's camera would have seen aimed at the object (step 9):
+    (T', 3), capture frame.
+
+    A training camera aims at its object, so its table reaches as far on every side of the
+    object in the image; a capture with the object off to one side sees more table on the
+    other, and the model, which re-centres on the whole cloud's centroid, then finds the object
+    5–9 cm off where a training view puts it. The camera turned (about its centre, so it sees the
+    same points) until the object's centroid lies at its image centre keeps the capture's field
+    of view, ``seen`` = (u_min, u_max, v_min, v_max), the bounds of x / z and y / z of the
+    capture's points: the table points inside that window are kept, and the window's rays the
+    capture never saw are filled with points of the fitted plane, at the capture's own angular
+    pitch, within ``radius`` of the object's foot, so the whole window has the density of one
+    view (a flat table is what training views show there). A capture whose object centroid lies
+    within ``slack`` (10 %) of the half-window of its image centre is returned as it is.
+    """
+    from scipy.spatial import cKDTree
+
+    table = np.asarray(table)
+    c = np.asarray(centre, dtype=np.float64)
+    seen = np.asarray(seen, dtype=np.float64)
+    mid = np.array([0.5 * (seen[0] + seen[1]), 0.5 * (seen[2] + seen[3]), 1.0])
+    half = np.array([0.5 * (seen[1] - seen[0]), 0.5 * (seen[3] - seen[2])])
+    if np.all(np.abs(c[:2] / c[2] - mid[:2]) <= slack * half):
+        return table
+    A = _turn_onto(c, mid)  # the camera aimed at the object: x_aimed = A @ x
+    aimed = table.astype(np.float64) @ A.T
+    offset = aimed[:, :2] / aimed[:, 2:3] - mid[:2]
+    inside = np.all(np.abs(offset) <= half, axis=1) & (aimed[:, 2] > 0)
+    image = table[:, :2].astype(np.float64) / table[:, 2:3]
+    probe = np.random.default_rng(0).choice(len(image), size=min(len(image), 4096), replace=False)
+    pitch = max(float(np.median(cKDTree(image).query(image[probe], k=2)[0][:, 1])), 1e-4)
+    uu, vv = np.meshgrid(
+        mid[0] + np.arange(-half[0], half[0] + 0.5 * pitch, pitch),
+        mid[1] + np.arange(-half[1], half[1] + 0.5 * pitch, pitch),
+    )
+    rays = np.stack([uu.ravel(), vv.ravel(), np.ones(uu.size)], axis=1) @ A  # capture frame
+    with np.errstate(divide="ignore", invalid="ignore"):
+        u, v = rays[:, 0] / rays[:, 2], rays[:, 1] / rays[:, 2]
+        t = -float(plane[3]) / (rays @ np.asarray(plane[:3], dtype=np.float64))
+    unseen = (rays[:, 2] <= 0) | (u < seen[0]) | (u > seen[1]) | (v < seen[2]) | (v > seen[3])
+    ok = unseen & np.isfinite(t) & (t > 0)
+    filled = rays[ok] * t[ok, None]
+    n = np.asarray(plane[:3], dtype=np.float64)
+    foot = c - (c @ n + float(plane[3])) * n
+    filled = filled[np.linalg.norm(filled - foot, axis=1) <= radius]
+    return np.concatenate([table[inside].astype(np.float64), filled]).astype(table.dtype)
+
+
 def resample(points: np.ndarray, *, count: int, rng: np.random.Generator) -> np.ndarray:
     """``count`` rows of (M, 3) ``points``: a subset when M >= count, else all plus repeats."""
     m = len(points)
@@ -407,6 +516,8 @@ def prepare_scene(
             f"{config.max_distance} m ({n_finite} finite points)"
         )
     plane, inliers = fit_table_plane(points, config=config)
+    slopes = points[:, :2].astype(np.float64) / points[:, 2:3]  # the capture's image bounds
+    seen = np.array([*slopes.min(axis=0), *slopes.max(axis=0)])[[0, 2, 1, 3]]
     heights = plane_distance(points, plane)
     above_mask = (heights > config.object_min_height) & (heights < config.object_max_height)
     above_index = np.flatnonzero(above_mask)
@@ -439,6 +550,14 @@ def prepare_scene(
     foot = centre - (centre @ plane[:3] + plane[3]) * plane[:3]
     table = points[inliers]
     table = table[np.linalg.norm(table - foot, axis=1) <= config.table_radius]
+    view_rotation = level_view(target=centre, table_plane=plane, mode=config.level_view)
+    cos_turn = (float(np.trace(view_rotation)) - 1.0) / 2.0
+    if cos_turn > np.cos(np.radians(config.level_min_turn_deg)):
+        view_rotation = np.eye(3)  # a training camera's view already
+    if config.centre_table and len(table):
+        table = centre_table(
+            table, plane=plane, centre=centre, seen=seen, radius=config.table_radius
+        )
     if len(table) < config.min_table_points:
         raise InputError(
             f"too few table points near the object: {len(table)} within "
@@ -478,4 +597,5 @@ def prepare_scene(
         object_cloud=obj.astype(np.float32),
         table_cloud=table.astype(np.float32),
         stats=stats,
+        view_rotation=view_rotation,
     )

@@ -14,6 +14,12 @@ layout, so a dataset can cover the cameras users hold, not only the paper's thre
 Intrinsics default to a common VGA depth sensor: 640×480 with a 60° horizontal field of view
 (fx = fy ≈ 554.3 px, principal point at the image centre), the figures of e.g. an Orbbec Astra.
 
+Every training view comes from a camera held upright (image up is world up) and aimed at the
+object; a user's camera may be turned about its axis (a phone in portrait) or aimed past the
+object. ``level_view`` gives the rotation to a virtual camera at the same place that is held and
+aimed like the training cameras. It sees exactly the same points (visibility depends only on
+where a camera stands), so a capture can be sampled in that frame and the grasps turned back.
+
 Frames (docs/design.md): world z up with the table top at z = 0; cameras are OpenCV (x right,
 y down, z forward). ``extrinsic`` maps world to camera: ``x_cam = E[:3, :3] @ x_world + E[:3, 3]``.
 Pixel (u, v) has its centre at integer coordinates (OpenCV convention).
@@ -30,6 +36,7 @@ __all__ = [
     "CameraIntrinsics",
     "CameraRig",
     "camera_rings",
+    "level_view",
     "look_at",
     "random_cameras",
     "viewpoint",
@@ -107,6 +114,43 @@ def look_at(*, eye: np.ndarray, target: np.ndarray, up: np.ndarray | None = None
     out[:3, :3] = rot
     out[:3, 3] = -rot @ eye
     return out
+
+
+LEVEL_VIEW_MODES = ("aim", "roll", "none")
+
+
+def level_view(*, target: np.ndarray, table_plane: np.ndarray, mode: str = "aim") -> np.ndarray:
+    """The (3, 3) rotation R from a camera's frame to that of a camera at the same place held
+    upright: ``x_level = R @ x_camera``.
+
+    target: (3,) camera-frame point the levelled camera looks at (the object points' centroid).
+    table_plane: (4,) n·x + d = 0 in the camera frame with n up (need not be unit).
+    mode: "aim": the levelled camera looks at ``target`` with n up in its image (like
+    ``look_at``); "roll": it keeps the optical axis and only turns about it until n points up
+    in the image; "none": the identity. When the axis it would keep or aim along is within 1°
+    of n (a camera looking straight down at the object), "up in the image" is not defined and
+    R is the identity.
+    """
+    if mode not in LEVEL_VIEW_MODES:
+        raise ValueError(f"level_view: mode must be one of {LEVEL_VIEW_MODES}, got {mode!r}")
+    normal = np.asarray(table_plane, dtype=np.float64)[:3]
+    norm = float(np.linalg.norm(normal))
+    if not np.isfinite(norm) or norm == 0.0:
+        raise ValueError(f"level_view: table_plane has no normal: {table_plane}")
+    normal = normal / norm
+    if mode == "none":
+        return np.eye(3)
+    if mode == "roll":
+        axis = np.array([0.0, 0.0, 1.0])
+    else:
+        target = np.asarray(target, dtype=np.float64)
+        dist = float(np.linalg.norm(target))
+        if not np.isfinite(dist) or dist == 0.0:
+            raise ValueError(f"level_view: target must be a finite point off the camera: {target}")
+        axis = target / dist
+    if np.linalg.norm(np.cross(axis, normal)) < math.sin(math.radians(1.0)):
+        return np.eye(3)
+    return look_at(eye=np.zeros(3), target=axis, up=normal)[:3, :3]
 
 
 def camera_rings(

@@ -142,6 +142,8 @@ def test_noise_is_smoothed_and_the_table_is_flat():
         ("veil_neighbours", 1, "veil_neighbours"),
         ("smooth_neighbours", 3, "smooth_neighbours"),
         ("smooth_max_shift", -1.0, "smooth_max_shift"),
+        ("level_view", "upright", "level_view"),
+        ("level_min_turn_deg", -1.0, "level_min_turn_deg"),
     ],
 )
 def test_bad_settings_are_refused(field, value, match):

@@ -81,6 +81,8 @@ CASES = [
     ("score_example", ["--true-surface-points", "3"], 2, "--true-surface-points must be"),
     ("score_example", ["--flying-pixels", "1.5"], 2, "--flying-pixels must be in [0, 1]"),
     ("score_example", ["--depth-noise", "-0.001"], 2, "--depth-noise must be >= 0"),
+    ("score_example", ["--camera-roll", "nan"], 2, "--camera-roll must be finite"),
+    ("score_example", ["--camera-aim-offset", "0.8"], 2, "--camera-aim-offset must be within"),
     ("score_example", ["--preprocess-set", "smooth_neighbours=2"], 2, "smooth_neighbours must"),
     ("diagnose_holding", ["/nonexistent_eval"], 2, "does not exist"),
     ("diagnose_holding", ["{tmp}", "--raw", "A"], 2, "does not exist"),

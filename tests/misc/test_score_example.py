@@ -94,6 +94,33 @@ def test_the_sensor_options_change_the_render_as_they_say(score_example):
     assert off_both(clean) == 0 and off_both(flying) > 20
 
 
+def test_a_turned_or_aimed_past_camera_renders_as_it_says(score_example):
+    """--camera-roll turns the camera about its axis (the same points, turned: the table's up
+    direction turns in the image), --camera-aim-offset aims it to the side (the object leaves
+    the image centre), and each render's extrinsic is the camera that took it."""
+    import math
+
+    from s2hgrasp.capture.example import duck_mesh
+    from s2hgrasp.data.builder import table_plane_in_camera
+
+    v, f = duck_mesh()
+    Sensor = score_example.Sensor
+    _, upright = score_example._render(v, f, "example")
+    cloud, turned = score_example._render(v, f, "example", Sensor(roll_deg=90.0))
+    # The same camera centre, the same optical axis, turned by 90° about it.
+    np.testing.assert_allclose(np.linalg.inv(turned)[:3, 3], np.linalg.inv(upright)[:3, 3])
+    np.testing.assert_allclose(turned[2, :3], upright[2, :3], atol=1e-12)
+    up = table_plane_in_camera(turned)[:3]
+    assert math.degrees(math.atan2(-up[0], -up[1])) == pytest.approx(90.0, abs=1e-6)
+    world = (cloud.astype(np.float64) - turned[:3, 3]) @ turned[:3, :3]
+    assert np.abs(world[world[:, 2] < 0.003, 2]).max() < 0.003  # the table is still z = 0
+    cloud, aimed = score_example._render(v, f, "example", Sensor(aim_offset=0.15))
+    centre = 0.5 * (v.min(axis=0) + v.max(axis=0))
+    c = aimed[:3, :3] @ centre + aimed[:3, 3]
+    assert math.degrees(math.atan2(-c[0], c[2])) == pytest.approx(15.0, abs=1.0)  # to the left
+    assert table_plane_in_camera(aimed)[0] == pytest.approx(0.0, abs=1e-12)  # still upright
+
+
 def test_csv_rows_read_back(score_example, tmp_path):
     import csv
 

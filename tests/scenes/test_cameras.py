@@ -1,5 +1,6 @@
 """Camera rings and random cameras: counts, spacing, look-at geometry and the pinhole model;
-the viewpoint of a view recovered from its camera-frame cloud and table plane."""
+the viewpoint of a view recovered from its camera-frame cloud and table plane; the levelled
+view of a camera turned about its axis or aimed past the object."""
 
 import math
 
@@ -9,6 +10,7 @@ import pytest
 from s2hgrasp.scenes.cameras import (
     CameraIntrinsics,
     camera_rings,
+    level_view,
     look_at,
     random_cameras,
     viewpoint,
@@ -159,3 +161,85 @@ def test_viewpoint_of_a_camera_below_the_table_is_negative_and_bad_input_raises(
         viewpoint(object_points=np.array([[np.nan, 0.0, 1.0]]), table_plane=plane)
     with pytest.raises(ValueError, match="no normal"):
         viewpoint(object_points=pts, table_plane=np.zeros(4))
+
+
+def _roll(deg: float) -> np.ndarray:
+    """(3, 3) camera-frame rotation of a camera turned by ``deg`` about its optical axis."""
+    a = math.radians(deg)
+    return np.array([[math.cos(a), math.sin(a), 0.0], [-math.sin(a), math.cos(a), 0.0], [0, 0, 1]])
+
+
+def _turn(axis, deg: float) -> np.ndarray:
+    """Rodrigues: the rotation by ``deg`` about the unit ``axis``."""
+    k = np.asarray(axis, dtype=np.float64) / np.linalg.norm(axis)
+    kx = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+    a = math.radians(deg)
+    return np.eye(3) + math.sin(a) * kx + (1.0 - math.cos(a)) * kx @ kx
+
+
+def test_level_view_is_the_identity_for_every_dataset_camera():
+    """The dataset's cameras are upright and aimed at the target: levelling leaves them alone."""
+    target = np.array([0.01, -0.02, 0.05])
+    rig = camera_rings(target=target)
+    for E in rig.extrinsics:
+        t_cam, plane = _to_camera(E, target[None], np.array([0.0, 0.0, 1.0, 0.0]))
+        for mode in ("aim", "roll", "none"):
+            R = level_view(target=t_cam[0], table_plane=plane, mode=mode)
+            np.testing.assert_allclose(R, np.eye(3), atol=1e-12)
+
+
+@pytest.mark.parametrize("roll_deg", [-170.0, -90.0, -20.0, 5.0, 30.0, 90.0, 135.0])
+def test_level_view_undoes_a_camera_turned_about_its_axis(roll_deg):
+    """A camera of the ring turned about its optical axis: "roll" and "aim" turn it back."""
+    target = np.array([0.0, 0.0, 0.04])
+    E = look_at(eye=np.array([0.3, 0.25, 0.45]), target=target)
+    t_cam, plane = _to_camera(E, target[None], np.array([0.0, 0.0, 2.0, 0.0]))
+    Q = _roll(roll_deg)
+    for mode in ("aim", "roll"):
+        R = level_view(
+            target=Q @ t_cam[0], table_plane=np.append(Q @ plane[:3], plane[3]), mode=mode
+        )
+        np.testing.assert_allclose(R @ Q, np.eye(3), atol=1e-9)
+
+
+def test_level_view_aims_at_the_target_with_the_table_up_in_the_image():
+    """Any camera orientation at the same place: the levelled camera looks at the target, the
+    table normal has no sideways part and points up (−y) in its image, and it is the same
+    frame whatever the camera's own orientation was (the levelled cloud does not depend on it)."""
+    rng = np.random.default_rng(0)
+    target = np.array([0.1, -0.05, 0.5])
+    normal = np.array([0.0, -0.8, -0.6])  # a camera above the table, looking down at 37°
+    plane = np.append(normal, 0.3)
+    R0 = level_view(target=target, table_plane=plane)
+    np.testing.assert_allclose(R0 @ R0.T, np.eye(3), atol=1e-12)
+    assert np.linalg.det(R0) == pytest.approx(1.0)
+    aimed = R0 @ target
+    np.testing.assert_allclose(aimed[:2], 0.0, atol=1e-12)
+    assert aimed[2] == pytest.approx(np.linalg.norm(target))
+    up = R0 @ normal
+    assert abs(up[0]) < 1e-12 and up[1] < 0
+    for _ in range(5):
+        Q = _turn(rng.normal(size=3), rng.uniform(5.0, 175.0))
+        R = level_view(target=Q @ target, table_plane=np.append(Q @ normal, 0.3))
+        np.testing.assert_allclose(R @ Q, R0, atol=1e-9)  # same levelled frame
+        # "roll" keeps the optical axis: the levelled camera still looks along +z.
+        Rr = level_view(target=Q @ target, table_plane=np.append(Q @ normal, 0.3), mode="roll")
+        np.testing.assert_allclose(Rr[2], [0.0, 0.0, 1.0], atol=1e-12)
+        up = Rr @ Q @ normal
+        assert abs(up[0]) < 1e-9 and up[1] < 0
+
+
+def test_level_view_of_a_camera_looking_straight_down_and_bad_input():
+    plane = np.array([0.0, 0.0, -1.0, 0.5])  # the table faces the camera head-on
+    np.testing.assert_allclose(
+        level_view(target=np.array([0.0, 0.0, 0.4]), table_plane=plane), np.eye(3)
+    )
+    np.testing.assert_allclose(
+        level_view(target=np.array([0.1, 0.0, 0.4]), table_plane=plane, mode="roll"), np.eye(3)
+    )
+    with pytest.raises(ValueError, match="mode"):
+        level_view(target=np.ones(3), table_plane=plane, mode="upright")
+    with pytest.raises(ValueError, match="no normal"):
+        level_view(target=np.ones(3), table_plane=np.zeros(4))
+    with pytest.raises(ValueError, match="off the camera"):
+        level_view(target=np.zeros(3), table_plane=plane)
