@@ -121,9 +121,6 @@ def _check_args(args: argparse.Namespace) -> None:
     check_writable_dir(args.out)
 
 
-# A levelled view this far from the capture's own is named in the camera line.
-LEVELLED_NOTE_DEG = 5.0
-
 # The lowest elevation of the cameras the default model was trained on (the paper's lowest
 # ring, 27° above the table); below it, on the medium benchmark's random cameras, its refined
 # hands touched the object less often (68% of scenes below 22°, 100% above 32°).
@@ -151,6 +148,28 @@ def _copies_hint(distinct: int, grasps: int, checkpoint: str | None) -> str | No
         "note: the default model draws one grasp per cloud; for different grasps run the "
         f"second model: {_second_model()} (8 to 20 times the time per grasp)"
     )
+
+
+def _levelled_note(view: dict, stats) -> str:
+    """What the camera line adds for a capture that was levelled or had its table filled in
+    (step 9 of the clean-up)."""
+    note = ""
+    if view["levelled_turn_deg"] > 0.0:  # a turn was applied (preprocess.level_min_turn_deg)
+        held = []
+        if abs(view["roll_deg"]) >= 1.0:
+            held.append(f"held turned {abs(view['roll_deg']):.0f}° about its axis")
+        if view["object_off_axis_deg"] >= 1.0:
+            held.append(f"the object {view['object_off_axis_deg']:.0f}° off its axis")
+        note += (
+            f"; {' with '.join(held) or 'held off upright'}: sampled as if upright and aimed "
+            f"at the object ({view['levelled_turn_deg']:.0f}° turn)"
+        )
+    if stats.table_points_filled:
+        note += (
+            f"; the table beside the object filled in where the camera did not see it "
+            f"({stats.table_points_filled} points of the fitted plane)"
+        )
+    return note
 
 
 def _low_camera_hint(elevation_deg: float, checkpoint: str | None) -> str | None:
@@ -206,14 +225,7 @@ def main(argv: list[str] | None = None) -> int:
     view = done.record["viewpoint"]
     print(
         f"camera: {view['distance_m']:.2f} m from the object points, "
-        f"{view['elevation_deg']:.0f}° above the table"
-        + (
-            f"; held turned {view['roll_deg']:.0f}° about its axis with the object "
-            f"{view['object_off_axis_deg']:.0f}° off it, sampled as if upright and aimed at the "
-            f"object ({view['levelled_turn_deg']:.0f}° turn)"
-            if view["levelled_turn_deg"] >= LEVELLED_NOTE_DEG
-            else ""
-        )
+        f"{view['elevation_deg']:.0f}° above the table" + _levelled_note(view, s)
     )
     hint = _low_camera_hint(view["elevation_deg"], args.checkpoint)
     if hint is not None:

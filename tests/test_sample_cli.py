@@ -388,6 +388,21 @@ def test_a_camera_lower_than_the_default_models_points_to_the_second_model(scrip
     assert script._low_camera_hint(float("nan"), None) is None
 
 
+def test_the_camera_line_names_a_levelled_view_and_a_filled_table(script):
+    from types import SimpleNamespace
+
+    def view(roll, off, turn):
+        return {"roll_deg": roll, "object_off_axis_deg": off, "levelled_turn_deg": turn}
+
+    none, some = SimpleNamespace(table_points_filled=0), SimpleNamespace(table_points_filled=812)
+    assert script._levelled_note(view(0.2, 0.9, 0.0), none) == ""  # upright, aimed: not turned
+    note = script._levelled_note(view(-90.0, 0.5, 90.0), none)
+    assert "held turned 90° about its axis" in note and "90° turn" in note and "off" not in note
+    note = script._levelled_note(view(0.0, 15.0, 21.0), some)
+    assert "the object 15° off its axis" in note and "812 points of the fitted plane" in note
+    assert "812 points" in script._levelled_note(view(0.0, 3.0, 3.0), some)  # fill, small turn
+
+
 def test_near_copies_of_the_default_model_point_to_the_second_model(script):
     hint = script._copies_hint(1, 8, None)
     assert hint is not None and "--checkpoint" in hint and "--config" in hint

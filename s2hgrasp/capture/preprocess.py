@@ -55,16 +55,19 @@ clear failure:
    optical axis until the normal points up ("roll"), or none ("none"). Seen from the same place
    the points are the same; only their frame differs, so the model samples in the levelled
    frame and the grasps are turned back (``generate_grasps(view_rotation=R)``). With
-   ``centre_table`` (the function of that name) the table is the one the camera would have
+   ``centre_table`` on (function ``centre_table``) the table is the one the camera would have
    seen aimed at the object: a training camera aims at its object, so its table reaches as far
-   on every side of it, and the model re-centres on the whole cloud's centroid. The table
-   points outside that window are dropped and its part the capture never saw is filled with
-   points of the fitted plane (a flat table is what training views show there); a capture
-   whose object lies near its image centre is left as it is. A phone held in portrait, a
-   tilted hand-held camera and an object near the edge of the image then reach the model as
-   the views it was trained on. A turn under ``level_min_turn_deg`` (2°) is not applied: a
-   camera aimed at its object's box centre, as every training camera is, has the visible
-   points' centroid about that far off its axis. R is computed, and the
+   on every side of it, and the model re-centres on the whole cloud's centroid. When the object
+   lies off the middle of the image across it (left to right for an upright camera), the
+   table points outside that window are dropped and its part the capture never saw is filled
+   with points of the fitted plane (a flat table is what training views show there), but never
+   beyond the image's far edge, where the capture may end with the table rather than with its
+   field of view. A phone held in portrait, a tilted hand-held camera and an object near the
+   edge of the image then reach the model as the views it was trained on. A turn under
+   ``level_min_turn_deg`` (4°) is not applied: a camera aimed at its object's box centre, as
+   every training camera is, has the visible points' centroid up to about that far off its
+   axis (0.0–3.4° on the 85 captures of ``scripts/score_example.py --cameras
+   example,far,low,high,vga``). R is computed, and the
    table window set, right after step 6; steps 7 and 8 then work on the result.
 
 The cloud stays in the camera frame (R is returned beside it): the model re-centres internally
@@ -94,7 +97,8 @@ __all__ = [
     "veil_mask",
 ]
 
-# Step 9: sides of the table window that differ by at most this share are left as they are.
+# Step 9: a capture whose object centroid lies within this share of the half-window of its
+# image centre keeps its table as it is.
 TABLE_WINDOW_SLACK = 0.1
 
 LABEL_TABLE = 0
@@ -142,8 +146,9 @@ class PreprocessConfig:
     level_view: str = "aim"  # "aim" | "roll" | "none" (step 9)
     # A levelled view turned less than this (degrees) from the capture's is not applied: a
     # camera aimed at its object's box centre, as every training camera is, has the visible
-    # points' centroid up to about this far off its axis, so such a capture is one of theirs.
-    level_min_turn_deg: float = 2.0
+    # points' centroid up to about this far off its axis (3.4° at most on score_example.py's
+    # 85 captures), so such a capture is one of theirs.
+    level_min_turn_deg: float = 4.0
     centre_table: bool = True  # step 9: the table window left and right of the object alike
     seed: int = 0
 
@@ -188,6 +193,7 @@ class PreprocessStats:
     clusters: int
     object_points: int
     table_points_near_object: int
+    table_points_filled: int = 0  # of those, points of the fitted plane (step 9)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -412,6 +418,13 @@ def smooth_points(points: np.ndarray, *, config: PreprocessConfig) -> np.ndarray
     return (p + shift).astype(np.asarray(points).dtype)
 
 
+def _rotate(points: np.ndarray, rotation: np.ndarray) -> np.ndarray:
+    """(P, 3) float64 ``rotation @ p`` for every row, elementwise: a BLAS product can differ in
+    the last bit from run to run, and the same capture must give the same grasps."""
+    p = np.asarray(points, dtype=np.float64)
+    return (p[:, None, :] * np.asarray(rotation, dtype=np.float64)[None]).sum(axis=2)
+
+
 def _turn_onto(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """(3, 3) the shortest rotation taking the direction ``a`` onto ``b`` (neither zero, not
     opposite)."""
@@ -430,35 +443,48 @@ def centre_table(
     seen: np.ndarray,
     radius: float,
     slack: float = TABLE_WINDOW_SLACK,
-) -> np.ndarray:
+) -> tuple[np.ndarray, int]:
     """The table points the capture's camera would have seen aimed at the object (step 9):
-    (T', 3), capture frame.
+    ((T', 3) capture frame, how many of them, the last ones, were filled in).
 
-    A training camera aims at its object, so its table reaches as far on every side of the
+    A training camera aims at its object, so its table reaches as far left as right of the
     object in the image; a capture with the object off to one side sees more table on the
     other, and the model, which re-centres on the whole cloud's centroid, then finds the object
-    5–9 cm off where a training view puts it. The camera turned (about its centre, so it sees the
-    same points) until the object's centroid lies at its image centre keeps the capture's field
-    of view, ``seen`` = (u_min, u_max, v_min, v_max), the bounds of x / z and y / z of the
-    capture's points: the table points inside that window are kept, and the window's rays the
-    capture never saw are filled with points of the fitted plane, at the capture's own angular
-    pitch, within ``radius`` of the object's foot, so the whole window has the density of one
-    view (a flat table is what training views show there). A capture whose object centroid lies
-    within ``slack`` (10 %) of the half-window of its image centre is returned as it is.
+    5–9 cm off where a training view puts it. The camera turned (about its centre, so it sees
+    the same points) until the object's centroid lies at its image centre keeps the capture's
+    field of view, whose sides are ``seen`` = (u_min, u_max, v_min, v_max), the bounds of x / z
+    and y / z of the capture's points: the table points inside that window are kept, and the
+    window's rays that the capture never saw are filled with points of the fitted plane, at the
+    capture's own angular pitch, within ``radius`` of the object's foot, so the window has the
+    density of one view (a flat table is what training views show there). Only the sides
+    across the image (the axis less aligned with the table's up direction: x for an upright
+    camera, y in portrait) and the near side are sure to be the field of view's: toward the
+    table's far side the capture may end where the table or the sensor's range does, so no ray
+    beyond the far side is filled, and whether the object is off the middle is judged across
+    only: a capture whose object centroid lies within ``slack`` (10 %) of the half-width of the
+    middle, across, is returned as it is.
+    The arithmetic is elementwise, so the same capture gives the same points, bit for bit.
     """
     from scipy.spatial import cKDTree
 
     table = np.asarray(table)
     c = np.asarray(centre, dtype=np.float64)
     seen = np.asarray(seen, dtype=np.float64)
-    mid = np.array([0.5 * (seen[0] + seen[1]), 0.5 * (seen[2] + seen[3]), 1.0])
+    n = np.asarray(plane[:3], dtype=np.float64)
+    # Across the image (the axis less aligned with the table's up direction, x for an upright
+    # camera) the capture's bounds are its field of view; toward the table's far side (up in
+    # the image) the capture may end where the table or the sensor's range does instead.
+    k = 0 if abs(n[0]) < abs(n[1]) else 1
+    j = 1 - k
+    here = c / c[2]
+    mid = np.array([0.5 * (seen[0] + seen[1]), 0.5 * (seen[2] + seen[3])])
     half = np.array([0.5 * (seen[1] - seen[0]), 0.5 * (seen[3] - seen[2])])
-    if np.all(np.abs(c[:2] / c[2] - mid[:2]) <= slack * half):
-        return table
-    A = _turn_onto(c, mid)  # the camera aimed at the object: x_aimed = A @ x
-    aimed = table.astype(np.float64) @ A.T
-    offset = aimed[:, :2] / aimed[:, 2:3] - mid[:2]
-    inside = np.all(np.abs(offset) <= half, axis=1) & (aimed[:, 2] > 0)
+    if abs(here[k] - mid[k]) <= slack * half[k]:
+        return table, 0
+    A = _turn_onto(c, np.append(mid, 1.0))  # the camera aimed at the object: x_aimed = A @ x
+    aimed = _rotate(table, A)
+    slope = aimed[:, :2] / aimed[:, 2:3]
+    inside = np.all(np.abs(slope - mid) <= half, axis=1) & (aimed[:, 2] > 0)
     image = table[:, :2].astype(np.float64) / table[:, 2:3]
     probe = np.random.default_rng(0).choice(len(image), size=min(len(image), 4096), replace=False)
     pitch = max(float(np.median(cKDTree(image).query(image[probe], k=2)[0][:, 1])), 1e-4)
@@ -466,17 +492,26 @@ def centre_table(
         mid[0] + np.arange(-half[0], half[0] + 0.5 * pitch, pitch),
         mid[1] + np.arange(-half[1], half[1] + 0.5 * pitch, pitch),
     )
-    rays = np.stack([uu.ravel(), vv.ravel(), np.ones(uu.size)], axis=1) @ A  # capture frame
+    rays = _rotate(np.stack([uu.ravel(), vv.ravel(), np.ones(uu.size)], axis=1), A.T)
     with np.errstate(divide="ignore", invalid="ignore"):
-        u, v = rays[:, 0] / rays[:, 2], rays[:, 1] / rays[:, 2]
-        t = -float(plane[3]) / (rays @ np.asarray(plane[:3], dtype=np.float64))
-    unseen = (rays[:, 2] <= 0) | (u < seen[0]) | (u > seen[1]) | (v < seen[2]) | (v > seen[3])
-    ok = unseen & np.isfinite(t) & (t > 0)
+        ray_slope = rays[:, :2] / rays[:, 2:3]
+        t = -float(plane[3]) / (rays * n).sum(axis=1)
+    lo, hi = seen[[0, 2]], seen[[1, 3]]
+    unseen = (ray_slope[:, k] < lo[k]) | (ray_slope[:, k] > hi[k])
+    unseen |= (ray_slope[:, j] > hi[j]) if n[j] < 0 else (ray_slope[:, j] < lo[j])  # near side
+    beyond_far = (ray_slope[:, j] < lo[j]) if n[j] < 0 else (ray_slope[:, j] > hi[j])
+    ok = (rays[:, 2] > 0) & unseen & ~beyond_far & np.isfinite(t) & (t > 0)
     filled = rays[ok] * t[ok, None]
-    n = np.asarray(plane[:3], dtype=np.float64)
     foot = c - (c @ n + float(plane[3])) * n
     filled = filled[np.linalg.norm(filled - foot, axis=1) <= radius]
-    return np.concatenate([table[inside].astype(np.float64), filled]).astype(table.dtype)
+    # Nor farther along the table, away from the camera, than the table it saw: there the
+    # table (or the sensor's range) may end, on the filled side too.
+    away = c - (c @ n) * n  # the horizontal direction from the camera to the object
+    away /= np.linalg.norm(away)
+    reach = float((table[inside].astype(np.float64) * away).sum(axis=1).max())
+    filled = filled[(filled * away).sum(axis=1) <= reach]
+    out = np.concatenate([table[inside].astype(np.float64), filled]).astype(table.dtype)
+    return out, len(filled)
 
 
 def resample(points: np.ndarray, *, count: int, rng: np.random.Generator) -> np.ndarray:
@@ -554,8 +589,9 @@ def prepare_scene(
     cos_turn = (float(np.trace(view_rotation)) - 1.0) / 2.0
     if cos_turn > np.cos(np.radians(config.level_min_turn_deg)):
         view_rotation = np.eye(3)  # a training camera's view already
+    filled = 0
     if config.centre_table and len(table):
-        table = centre_table(
+        table, filled = centre_table(
             table, plane=plane, centre=centre, seen=seen, radius=config.table_radius
         )
     if len(table) < config.min_table_points:
@@ -589,6 +625,7 @@ def prepare_scene(
         clusters=n_clusters,
         object_points=len(obj),
         table_points_near_object=len(table),
+        table_points_filled=filled,
     )
     return PreparedScene(
         points=chosen[order].astype(np.float32),

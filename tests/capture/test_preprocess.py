@@ -53,22 +53,12 @@ def test_model_cloud_has_the_trained_counts_and_honest_labels(scene, prepared):
     assert 0.3 < np.mean(prepared.labels[:1000]) < 0.7
     # Camera frame kept (no re-centring here): points are where the sensor saw them, moved
     # only by the noise clean-up (table points onto the plane, object points by at most
-    # smooth_max_shift); without it they are the sensor's own points. The one exception is
-    # the table that centre_table fills in where the sensor's image has no pixel: this scene's
-    # square table lies lopsided round the object in the image, so some of the window an
-    # aimed camera would see is filled, with points exactly on the fitted plane.
+    # smooth_max_shift); without it they are the sensor's own points.
     gap = cKDTree(scene.points).query(prepared.points)[0]
     assert gap[prepared.labels == 1].max() <= PreprocessConfig().smooth_max_shift + 1e-6
-    table = prepared.points[prepared.labels == 0]
-    own = gap[prepared.labels == 0] <= PreprocessConfig().ransac_threshold
-    filled = table[~own].astype(np.float64)
-    assert 0 < len(filled) < len(table) / 2
-    assert np.abs(filled @ prepared.table_plane[:3] + prepared.table_plane[3]).max() < 1e-6
-    seen = scene.points[:, :2] / scene.points[:, 2:3]
-    slope = filled[:, :2] / filled[:, 2:3]
-    outside = (slope < seen.min(axis=0)) | (slope > seen.max(axis=0))
-    assert outside.any(axis=1).all()  # only where the sensor's image ends
-    as_measured = PreprocessConfig(smooth_neighbours=0, flatten_table=False, centre_table=False)
+    assert gap[prepared.labels == 0].max() <= PreprocessConfig().ransac_threshold
+    assert prepared.stats.table_points_filled == 0  # the object lies mid-image, across
+    as_measured = PreprocessConfig(smooth_neighbours=0, flatten_table=False)
     raw = prepare_scene(scene.points, config=as_measured)
     assert np.all(np.isin(raw.points.view("V12"), scene.points.view("V12")))
 

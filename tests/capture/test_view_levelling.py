@@ -135,49 +135,73 @@ def _plane_capture(aim_offset_deg: float, *, half=(0.4, 0.3), pitch=0.004):
     table = rays[t > 0] * t[t > 0, None]
     centre = E[:3, :3] @ np.array([0.0, 0.0, 0.04]) + E[:3, 3]
     seen = np.array([u.min(), u.max(), v.min(), v.max()])
-    return table, centre, np.append(n, d), seen
+    return table, centre, np.append(n, d), seen, E
 
 
 def test_a_centred_capture_keeps_its_table_as_it_is():
     from s2hgrasp.capture.preprocess import centre_table
 
-    table, centre, plane, seen = _plane_capture(0.0)
-    out = centre_table(table, plane=plane, centre=centre, seen=seen, radius=0.6)
-    assert out is table
+    table, centre, plane, seen, _ = _plane_capture(0.0)
+    out, filled = centre_table(table, plane=plane, centre=centre, seen=seen, radius=0.6)
+    assert out is table and filled == 0
 
 
 @pytest.mark.parametrize("aim_offset_deg", [12.0, -20.0])
 def test_an_off_centre_capture_gets_the_table_of_a_camera_aimed_at_the_object(aim_offset_deg):
-    """The window the camera would see aimed at the object: every point on the plane and
-    within the radius, the window reaching as far on each side of the object, and the same
-    table as that aimed camera, built directly through its own pinhole window, sees."""
-    from s2hgrasp.capture.preprocess import _turn_onto, centre_table
+    """A camera turned to the side of the object: every point on the plane and within the
+    radius, the kept points the capture's own, and the table the camera aimed at the object
+    sees (the same camera, built directly through its own window) reached left and right."""
+    from s2hgrasp.capture.preprocess import centre_table
 
-    table, centre, plane, seen = _plane_capture(aim_offset_deg)
-    out = centre_table(table, plane=plane, centre=centre, seen=seen, radius=0.6).astype(float)
+    table, centre, plane, seen, E = _plane_capture(aim_offset_deg)
+    out, filled = centre_table(table, plane=plane, centre=centre, seen=seen, radius=0.6)
+    out = out.astype(float)
+    assert 0 < filled < len(out)
+    kept = out[: len(out) - filled]  # the filled ones come last
+    assert np.all(np.isin(kept.view("V24"), table.astype(float).view("V24")))
     np.testing.assert_allclose(out @ plane[:3] + plane[3], 0.0, atol=1e-9)  # on the table
     foot = centre - (centre @ plane[:3] + plane[3]) * plane[:3]
     assert np.linalg.norm(out - foot, axis=1).max() <= 0.6 + 1e-9
-    # In the aimed camera the object sits at the image centre and the table fills the window.
-    A = _turn_onto(centre, np.array([0.0, 0.0, 1.0]))
-    aimed = out @ A.T
-    slope = aimed[:, :2] / aimed[:, 2:3]
-    np.testing.assert_allclose(A @ centre / np.linalg.norm(centre), [0.0, 0.0, 1.0], atol=1e-12)
-    for axis, h in enumerate((0.4, 0.3)):
-        assert slope[:, axis].min() == pytest.approx(-h, abs=0.01)
-        assert slope[:, axis].max() == pytest.approx(h, abs=0.01)
-    # The same table seen by that aimed camera directly, through its own window and pitch.
-    u, v = np.meshgrid(np.arange(-0.4, 0.4, 0.004), np.arange(-0.3, 0.3, 0.004))
-    rays = np.stack([u.ravel(), v.ravel(), np.ones(u.size)], axis=1) @ A
-    t = -plane[3] / (rays @ plane[:3])
-    truth = rays[t > 0] * t[t > 0, None]
-    truth = truth[np.linalg.norm(truth - foot, axis=1) <= 0.6]
-    assert len(out) == pytest.approx(len(truth), rel=0.03)
-    # The kept points keep the capture's pixel density, which the turn to the aimed image
-    # stretches by up to ~20 % across the window: the centroids agree to about a centimetre
-    # (0.7-1.0 cm here), where the capture's own table lies 10-17 cm off.
-    assert np.linalg.norm(out.mean(axis=0) - truth.mean(axis=0)) < 0.015
-    assert np.linalg.norm(table.mean(axis=0) - truth.mean(axis=0)) > 0.08
+
+    def world(points, extrinsic):
+        return (np.asarray(points, dtype=float) - extrinsic[:3, 3]) @ extrinsic[:3, :3]
+
+    aimed, _, _, _, E0 = _plane_capture(0.0)  # the same camera aimed at the object
+    truth = world(aimed, E0)
+    got, before = world(out, E), world(table, E)
+    # Across the view (world y; the camera stands at x = 0.4 m, the object at y = 0) the table
+    # reaches about as far on both sides and its centroid lies in line with the object, as in
+    # the aimed camera's view; before, one side reached 0.3-0.5 m farther than the other. The
+    # kept points keep the capture's pixel density, which the turn stretches, and nothing is
+    # filled beyond the far side: the centroids agree to about a centimetre (10-16 cm before).
+    assert abs(np.max(got[:, 1]) + np.min(got[:, 1])) < 0.1
+    assert abs(np.max(before[:, 1]) + np.min(before[:, 1])) > 0.3
+    assert abs(got[:, 1].mean() - truth[:, 1].mean()) < 0.02
+    assert abs(before[:, 1].mean() - truth[:, 1].mean()) > 0.09
+    assert np.linalg.norm(got.mean(axis=0) - truth.mean(axis=0)) < 0.02
+    assert len(out) == pytest.approx(len(aimed), rel=0.05)
+
+
+@pytest.mark.parametrize("aim_offset_deg", [0.0, 12.0, -20.0])
+def test_the_table_is_never_filled_beyond_where_the_capture_saw_it_end(aim_offset_deg):
+    """A table whose far edge is in view (a low camera, a small table): the capture's image ends
+    there, not at its field of view. A centred capture is left alone (the far side does not
+    count when judging the middle), and an off-centre one is filled only as far from the
+    camera as the table it saw."""
+    from s2hgrasp.capture.preprocess import centre_table
+
+    table, centre, plane, _, E = _plane_capture(aim_offset_deg)
+    world = (table - E[:3, 3]) @ E[:3, :3]
+    table = table[world[:, 0] > -0.25]  # the far edge, 0.25 m behind the object's foot
+    slope = table[:, :2] / table[:, 2:3]
+    seen = np.array([slope[:, 0].min(), slope[:, 0].max(), slope[:, 1].min(), slope[:, 1].max()])
+    out, filled = centre_table(table, plane=plane, centre=centre, seen=seen, radius=0.6)
+    if aim_offset_deg == 0.0:
+        assert out is table and filled == 0
+        return
+    assert filled > 0
+    got = (out[len(out) - filled :] - E[:3, 3]) @ E[:3, :3]
+    assert got[:, 0].min() >= -0.25 - 1e-6
 
 
 def test_the_identity_view_rotation_samples_exactly_as_none(scene, net):
