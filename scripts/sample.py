@@ -150,6 +150,23 @@ def _copies_hint(distinct: int, grasps: int, checkpoint: str | None) -> str | No
     )
 
 
+def _object_choice_note(stats, select: str) -> str | None:
+    """The line that says which object was grasped when the table held more than one of
+    graspable size (None otherwise)."""
+    if stats.object_candidates < 2:
+        return None
+    how = {
+        "largest": "the largest",
+        "centre": "the one nearest the image centre",
+        "nearest": "the one nearest the camera",
+    }[select]
+    return (
+        f"note: {stats.object_candidates} objects above the table; grasped {how} "
+        f"({stats.object_points} points); preprocess.object_select=largest|centre|nearest "
+        f"picks by size, by nearness to the image centre or to the camera"
+    )
+
+
 def _levelled_note(view: dict, stats) -> str:
     """What the camera line adds for a capture that was levelled or had its table filled in
     (step 9 of the clean-up)."""
@@ -230,6 +247,9 @@ def main(argv: list[str] | None = None) -> int:
     hint = _low_camera_hint(view["elevation_deg"], args.checkpoint)
     if hint is not None:
         print(hint)
+    choice = _object_choice_note(s, cfg.preprocess.object_select)
+    if choice is not None:
+        print(choice)
     g = done.grasps
     if g.guidance_mode != "none" and g.energy_after is not None:
         flagged = int(g.nonfinite.sum()) if g.nonfinite is not None else 0

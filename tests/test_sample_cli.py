@@ -403,6 +403,18 @@ def test_the_camera_line_names_a_levelled_view_and_a_filled_table(script):
     assert "812 points" in script._levelled_note(view(0.0, 3.0, 3.0), some)  # fill, small turn
 
 
+def test_a_table_with_several_objects_says_which_one_was_grasped(script):
+    from types import SimpleNamespace
+
+    one = SimpleNamespace(object_candidates=1, object_points=900)
+    two = SimpleNamespace(object_candidates=2, object_points=900)
+    assert script._object_choice_note(one, "largest") is None
+    note = script._object_choice_note(two, "largest")
+    assert "2 objects above the table" in note and "the largest (900 points)" in note
+    assert "preprocess.object_select=" in note
+    assert "nearest the image centre" in script._object_choice_note(two, "centre")
+
+
 def test_near_copies_of_the_default_model_point_to_the_second_model(script):
     hint = script._copies_hint(1, 8, None)
     assert hint is not None and "--checkpoint" in hint and "--config" in hint

@@ -23,9 +23,13 @@ clear failure:
    camera, is "no table found";
 5. the object: points ``object_min_height``..``object_max_height`` above the plane, clustered
    by DBSCAN (open3d ``cluster_dbscan``, radius ``cluster_eps``); clusters wider than
-   ``max_object_extent`` (a wall, a person) are skipped, and the largest remaining cluster is
-   the object. None is "no object above the table"; fewer than ``min_object_points`` points is
-   "too few object points" with the count;
+   ``max_object_extent`` (a wall, a person) are skipped, and of the rest ``object_select``
+   picks the object: "largest" (the default), "centre" (the one of at least
+   ``min_object_points`` points whose centroid lies nearest the optical axis: what the camera
+   was pointed at) or "nearest" (the one nearest the camera); ``stats.object_candidates``
+   counts the clusters of graspable size, so a caller can say when there was a choice. None is
+   "no object above the table"; fewer than ``min_object_points`` points is "too few object
+   points" with the count;
    Before clustering, points that hang in the air along the camera's rays between a nearer and a
    farther surface (flying pixels at the object's outline, a "veil" behind its rim) are
    dropped: a point is a veil point when, among its neighbours in the image (nearest in the
@@ -97,6 +101,8 @@ __all__ = [
     "veil_mask",
 ]
 
+OBJECT_SELECT_MODES = ("largest", "centre", "nearest")
+
 # Step 9: a capture whose object centroid lies within this share of the half-window of its
 # image centre keeps its table as it is.
 TABLE_WINDOW_SLACK = 0.1
@@ -143,6 +149,7 @@ class PreprocessConfig:
     smooth_neighbours: int = 16  # 0: object points as measured
     smooth_max_shift: float = 0.005
     flatten_table: bool = True
+    object_select: str = "largest"  # "largest" | "centre" | "nearest" (step 5)
     level_view: str = "aim"  # "aim" | "roll" | "none" (step 9)
     # A levelled view turned less than this (degrees) from the capture's is not applied: a
     # camera aimed at its object's box centre, as every training camera is, has the visible
@@ -174,6 +181,11 @@ class PreprocessConfig:
             raise ValueError(
                 f"level_min_turn_deg must be in [0, 180), got {self.level_min_turn_deg}"
             )
+        if self.object_select not in OBJECT_SELECT_MODES:
+            raise ValueError(
+                f"object_select must be one of {', '.join(OBJECT_SELECT_MODES)}, "
+                f"got {self.object_select!r}"
+            )
         if self.level_view not in LEVEL_VIEW_MODES:
             raise ValueError(
                 f"level_view must be one of {', '.join(LEVEL_VIEW_MODES)}, got {self.level_view!r}"
@@ -194,6 +206,7 @@ class PreprocessStats:
     object_points: int
     table_points_near_object: int
     table_points_filled: int = 0  # of those, points of the fitted plane (step 9)
+    object_candidates: int = 1  # clusters of graspable size the object was picked from (step 5)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -337,8 +350,9 @@ def fit_table_plane(
     return plane, inliers
 
 
-def _object_cluster(points: np.ndarray, *, config: PreprocessConfig) -> tuple[np.ndarray, int]:
-    """The largest DBSCAN cluster of graspable size: (M,) indices into ``points``, #clusters."""
+def _object_cluster(points: np.ndarray, *, config: PreprocessConfig) -> tuple[np.ndarray, int, int]:
+    """The DBSCAN cluster ``config.object_select`` picks among those of graspable size (step 5):
+    ((M,) indices into ``points``, #clusters, #clusters of graspable size and point count)."""
     import open3d as o3d
 
     cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points.astype(np.float64)))
@@ -346,12 +360,22 @@ def _object_cluster(points: np.ndarray, *, config: PreprocessConfig) -> tuple[np
         cloud.cluster_dbscan(eps=config.cluster_eps, min_points=config.cluster_min_points)
     )
     ids, counts = np.unique(labels[labels >= 0], return_counts=True)
+    narrow = []  # clusters no wider than an object, largest first
     for k in np.argsort(-counts, kind="stable"):
         members = np.flatnonzero(labels == ids[k])
-        extent = np.ptp(points[members], axis=0).max()
-        if extent <= config.max_object_extent:
-            return members, len(ids)
-    return np.zeros(0, dtype=np.int64), len(ids)
+        if np.ptp(points[members], axis=0).max() <= config.max_object_extent:
+            narrow.append(members)
+    if not narrow:
+        return np.zeros(0, dtype=np.int64), len(ids), 0
+    candidates = [m for m in narrow if len(m) >= config.min_object_points]
+    if config.object_select == "largest" or not candidates:
+        return narrow[0], len(ids), len(candidates)
+    centres = np.stack([points[m].astype(np.float64).mean(axis=0) for m in candidates])
+    if config.object_select == "centre":
+        score = np.hypot(centres[:, 0], centres[:, 1]) / centres[:, 2]  # tangent off the axis
+    else:  # "nearest"
+        score = np.sqrt((centres**2).sum(axis=1))
+    return candidates[int(np.argmin(score))], len(ids), len(candidates)
 
 
 def veil_mask(points: np.ndarray, query: np.ndarray, *, config: PreprocessConfig) -> np.ndarray:
@@ -568,7 +592,7 @@ def prepare_scene(
             f"no object above the table: all {len(above_index)} points above the plane hang "
             f"along the camera's rays (flying pixels; preprocess.veil_angle_deg=null keeps them)"
         )
-    members, n_clusters = _object_cluster(above, config=config)
+    members, n_clusters, n_candidates = _object_cluster(above, config=config)
     if len(members) == 0:
         raise InputError(
             f"no object above the table: {len(above)} points above the plane form no cluster "
@@ -623,6 +647,7 @@ def prepare_scene(
         above_table_points=len(above_index),
         veil_points=int(veil.sum()),
         clusters=n_clusters,
+        object_candidates=n_candidates,
         object_points=len(obj),
         table_points_near_object=len(table),
         table_points_filled=filled,

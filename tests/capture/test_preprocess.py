@@ -168,3 +168,29 @@ def test_error_wall_is_not_an_object(scene):
     p = prepare_scene(np.concatenate([scene.points, cam]))
     obj_world = to_world(scene, p.object_cloud)
     assert np.all(np.abs(obj_world[:, :2]) <= BOX[:2] / 2 + 1e-3)  # still the box
+
+
+def test_object_select_picks_by_size_by_the_image_centre_or_by_the_camera():
+    """Two objects on the table: the box the camera is aimed at, shrunk below the distractor's
+    size, and the distractor to its side. "largest" takes the distractor, "centre" the box on
+    the optical axis, "nearest" the one whose points lie nearest the camera."""
+    scene = make_scene(object_scale=0.35)
+    tree = cKDTree(scene.points[scene.is_object])
+
+    def on_box(prepared):
+        return np.mean(tree.query(prepared.object_cloud)[0] < 0.003)
+
+    largest = prepare_scene(scene.points)
+    centre = prepare_scene(scene.points, config=PreprocessConfig(object_select="centre"))
+    nearest = prepare_scene(scene.points, config=PreprocessConfig(object_select="nearest"))
+    assert largest.stats.object_candidates == centre.stats.object_candidates == 2
+    assert on_box(largest) < 0.05 and on_box(centre) > 0.95
+    # The nearer of the two, from the scene's own points.
+    world = to_world(scene, scene.points)
+    box = scene.points[scene.is_object].astype(float).mean(axis=0)
+    small = np.all(np.abs(world[:, :2] - DISTRACTOR_AT) < 0.03, axis=1) & (world[:, 2] > 0.01)
+    other = scene.points[small].astype(float).mean(axis=0)
+    expect_box = np.linalg.norm(box) < np.linalg.norm(other)
+    assert (on_box(nearest) > 0.95) == expect_box
+    with pytest.raises(ValueError, match="object_select"):
+        prepare_scene(scene.points, config=PreprocessConfig(object_select="biggest"))
