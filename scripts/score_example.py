@@ -3,7 +3,8 @@
     python scripts/score_example.py [--checkpoint CKPT] [--num 16] [--modes none,guided,refined]
         [--procedural 0] [--real 0] [--cameras example] [--sim] [--true-surface] [--seed 0]
         [--threads 2] [--config sample.yaml] [--depth-noise M] [--flying-pixels P]
-        [--preprocess-set KEY=VALUE ...] [--cloud-error] [key=value ...]
+        [--camera-roll DEG] [--camera-aim-offset M] [--preprocess-set KEY=VALUE ...]
+        [--cloud-error] [--csv FILE] [key=value ...]
 
 The example capture (``data/examples/duck_on_table.ply``) is pybullet's duck ray-cast by
 ``s2hgrasp.capture.example``; its mesh and camera are rebuilt here from the same code and
@@ -35,8 +36,11 @@ The sensor: ``--depth-noise`` sets the renders' depth noise (metres at 1 m, grow
 example's 0.0015 by default) and ``--flying-pixels P`` gives each depth-edge pixel that chance
 of a flying pixel (``s2hgrasp.scenes.sensor``), as a real sensor would; ``--preprocess-set``
 changes the capture clean-up (``PreprocessConfig``: ``veil_angle_deg=null smooth_neighbours=0
-flatten_table=false`` keeps every point as measured). ``--cloud-error`` prints, instead of
-sampling, how far the model's input object points lie from the true mesh.
+flatten_table=false`` keeps every point as measured). ``--camera-roll DEG`` turns every camera
+about its optical axis (90: a phone in portrait) and ``--camera-aim-offset M`` aims it M metres
+to the right of the object, level, as a user's camera may be held
+(``level_view=none centre_table=false`` samples such a capture as it comes). ``--cloud-error``
+prints, instead of sampling, how far the model's input object points lie from the true mesh.
 """
 
 from __future__ import annotations
