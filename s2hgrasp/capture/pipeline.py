@@ -248,20 +248,19 @@ def _viewpoint_block(scene: PreparedScene) -> dict[str, Any]:
     from the image's up to the table's up; 0 for an upright camera, ±90 in portrait) and how far
     off its optical axis the object lies (degrees), and the rotation to the levelled view the
     model sampled in (``PreprocessConfig.level_view``)."""
-    from s2hgrasp.scenes.cameras import viewpoint
+    from s2hgrasp.scenes.cameras import rotation_angle_deg, viewpoint
 
     distance, elevation = viewpoint(object_points=scene.object_cloud, table_plane=scene.table_plane)
     n = np.asarray(scene.table_plane, dtype=np.float64)[:3]
     centre = scene.object_cloud.astype(np.float64).mean(axis=0)
     off_axis = math.degrees(math.atan2(math.hypot(centre[0], centre[1]), centre[2]))
     R = np.asarray(scene.view_rotation, dtype=np.float64)
-    turn = math.degrees(math.acos(min(1.0, max(-1.0, (np.trace(R) - 1.0) / 2.0))))
     return {
         "distance_m": distance,
         "elevation_deg": elevation,
         "roll_deg": math.degrees(math.atan2(-n[0], -n[1])),
         "object_off_axis_deg": off_axis,
-        "levelled_turn_deg": turn,
+        "levelled_turn_deg": rotation_angle_deg(R),
         "view_rotation": R.tolist(),
     }
 

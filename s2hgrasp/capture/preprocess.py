@@ -85,7 +85,7 @@ import dataclasses
 import numpy as np
 
 from s2hgrasp.capture.errors import InputError
-from s2hgrasp.scenes.cameras import LEVEL_VIEW_MODES, level_view
+from s2hgrasp.scenes.cameras import LEVEL_VIEW_MODES, level_view, rotation_angle_deg
 
 __all__ = [
     "PreparedScene",
@@ -575,8 +575,6 @@ def prepare_scene(
             f"{config.max_distance} m ({n_finite} finite points)"
         )
     plane, inliers = fit_table_plane(points, config=config)
-    slopes = points[:, :2].astype(np.float64) / points[:, 2:3]  # the capture's image bounds
-    seen = np.array([*slopes.min(axis=0), *slopes.max(axis=0)])[[0, 2, 1, 3]]
     heights = plane_distance(points, plane)
     above_mask = (heights > config.object_min_height) & (heights < config.object_max_height)
     above_index = np.flatnonzero(above_mask)
@@ -610,11 +608,12 @@ def prepare_scene(
     table = points[inliers]
     table = table[np.linalg.norm(table - foot, axis=1) <= config.table_radius]
     view_rotation = level_view(target=centre, table_plane=plane, mode=config.level_view)
-    cos_turn = (float(np.trace(view_rotation)) - 1.0) / 2.0
-    if cos_turn > np.cos(np.radians(config.level_min_turn_deg)):
+    if rotation_angle_deg(view_rotation) < config.level_min_turn_deg:
         view_rotation = np.eye(3)  # a training camera's view already
     filled = 0
     if config.centre_table and len(table):
+        slopes = points[:, :2].astype(np.float64) / points[:, 2:3]  # the capture's image bounds
+        seen = np.array([*slopes.min(axis=0), *slopes.max(axis=0)])[[0, 2, 1, 3]]
         table, filled = centre_table(
             table, plane=plane, centre=centre, seen=seen, radius=config.table_radius
         )

@@ -38,6 +38,7 @@ __all__ = [
     "camera_rings",
     "level_view",
     "look_at",
+    "rotation_angle_deg",
     "random_cameras",
     "viewpoint",
 ]
@@ -151,6 +152,12 @@ def level_view(*, target: np.ndarray, table_plane: np.ndarray, mode: str = "aim"
     if np.linalg.norm(np.cross(axis, normal)) < math.sin(math.radians(1.0)):
         return np.eye(3)
     return look_at(eye=np.zeros(3), target=axis, up=normal)[:3, :3]
+
+
+def rotation_angle_deg(rotation: np.ndarray) -> float:
+    """The angle (degrees) of a (3, 3) rotation, e.g. how far ``level_view`` turns a camera."""
+    cos = (float(np.trace(np.asarray(rotation, dtype=np.float64))) - 1.0) / 2.0
+    return math.degrees(math.acos(min(1.0, max(-1.0, cos))))
 
 
 def camera_rings(

@@ -14,17 +14,15 @@ from s2hgrasp.hand import load_hand
 from s2hgrasp.inference import generate_grasps
 from s2hgrasp.models.s2hgrasp_net import S2HGraspNet
 from s2hgrasp.models.synthetic import tiny_model_config
+from s2hgrasp.objects.primitives import rotation_matrix
 from s2hgrasp.sampling import SamplingConfig
 
 SMALL = PreprocessConfig(object_points=128, table_points=128)
 
 
 def _turn(axis, deg: float) -> np.ndarray:
-    """Rodrigues: the rotation by ``deg`` about ``axis``."""
-    k = np.asarray(axis, dtype=np.float64) / np.linalg.norm(axis)
-    kx = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
-    a = math.radians(deg)
-    return np.eye(3) + math.sin(a) * kx + (1.0 - math.cos(a)) * kx @ kx
+    """The rotation by ``deg`` about ``axis``."""
+    return rotation_matrix(np.asarray(axis, dtype=np.float64), math.radians(deg))
 
 
 def _angle_deg(R: np.ndarray) -> float:

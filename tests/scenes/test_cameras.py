@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from s2hgrasp.objects.primitives import rotation_matrix
 from s2hgrasp.scenes.cameras import (
     CameraIntrinsics,
     camera_rings,
@@ -170,11 +171,8 @@ def _roll(deg: float) -> np.ndarray:
 
 
 def _turn(axis, deg: float) -> np.ndarray:
-    """Rodrigues: the rotation by ``deg`` about the unit ``axis``."""
-    k = np.asarray(axis, dtype=np.float64) / np.linalg.norm(axis)
-    kx = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
-    a = math.radians(deg)
-    return np.eye(3) + math.sin(a) * kx + (1.0 - math.cos(a)) * kx @ kx
+    """The rotation by ``deg`` about ``axis``."""
+    return rotation_matrix(np.asarray(axis, dtype=np.float64), math.radians(deg))
 
 
 def test_level_view_is_the_identity_for_every_dataset_camera():
