@@ -23,7 +23,9 @@ The pieces:
   (``GuidanceConfig.table_clearance``). With ``guidance.best_of`` = M > 1, M × K candidates
   per scene go through all of that and the K best are returned (:func:`keep_best`): those of
   least final energy, or with ``guidance.select = "critic"`` those the holding critic
-  (``s2hgrasp.guidance.critic``) thinks likeliest to hold.
+  (``s2hgrasp.guidance.critic``) thinks likeliest to hold; with ``guidance.distinct`` the
+  choice passes over near-copies of a grasp already kept (:func:`same_grasp`), so that the K
+  returned differ.
 
 With ``guidance.mode == "none"`` the result is, seed for seed, the plain DDIM sampler's
 (a test keeps the earlier loop as its reference).
@@ -58,6 +60,7 @@ __all__ = [
     "is_grasp_generator",
     "keep_best",
     "make_step_sampler",
+    "same_grasp",
     "sample_grasps",
 ]
 
@@ -331,7 +334,39 @@ def _sample(
     if g.best_of <= 1 or g.mode == "none":
         return _draw(model, num_grasps=num_grasps, config=config, **inputs)
     out = _draw(model, num_grasps=num_grasps * g.best_of, config=config, **inputs)
-    return keep_best(out, num_grasps=num_grasps, touch_distance=g.touch_distance, by=g.select)
+    same = same_grasp(out.hand, model.hand) if g.distinct else None
+    return keep_best(
+        out, num_grasps=num_grasps, touch_distance=g.touch_distance, by=g.select, same=same
+    )
+
+
+def same_grasp(
+    hand_params: torch.Tensor,
+    hand: Any,
+    *,
+    same_wrist: float | None = None,
+    same_angle: float | None = None,
+) -> torch.Tensor:
+    """(B, M, M) bool: which of each scene's M grasps (B, M, 61) are one grasp by the rule of
+    the per-cloud "distinct" count (:mod:`s2hgrasp.metrics.diversity`): wrists (the hand
+    layer's J0(β) + T) within ``same_wrist`` (default ``SAME_WRIST``, 2 cm) and orientations
+    within ``same_angle`` (default ``SAME_ANGLE``, 30°) of each other. The diagonal is True."""
+    from s2hgrasp.hand.lbs import axis_angle_to_matrix
+    from s2hgrasp.hand.params import BETAS, GLOBAL_ORIENT, TRANSL
+    from s2hgrasp.metrics.diversity import SAME_ANGLE, SAME_WRIST
+
+    same_wrist = SAME_WRIST if same_wrist is None else same_wrist
+    same_angle = SAME_ANGLE if same_angle is None else same_angle
+    B, M, _ = hand_params.shape
+    with torch.no_grad():
+        H = hand_params.detach().to(getattr(hand, "dtype", hand_params.dtype))
+        j0 = hand.rest_joints(H[..., BETAS].reshape(B * M, -1))[:, 0].view(B, M, 3)
+        wrist = (j0 + H[..., TRANSL]).double()
+        R = axis_angle_to_matrix(H[..., GLOBAL_ORIENT].double())  # (B, M, 3, 3)
+        trace = torch.einsum("bkij,blij->bkl", R, R)  # tr(R_kᵀ R_l) = 1 + 2 cos θ
+        cos = ((trace - 1.0) / 2.0).clamp(-1.0, 1.0)
+        near = torch.cdist(wrist, wrist) <= same_wrist
+        return near & (cos >= math.cos(same_angle))
 
 
 def keep_best(
@@ -340,6 +375,7 @@ def keep_best(
     num_grasps: int,
     touch_distance: float | None = None,
     by: str = "energy",
+    same: torch.Tensor | None = None,
 ) -> GraspSamples:
     """The ``num_grasps`` best grasps of each scene, in their drawn order: by "energy", those of
     the least ``guidance.energy_after``; by "critic", those of the greatest
@@ -347,7 +383,14 @@ def keep_best(
     the report's ``distance``, grasps farther than that from the object rank after all that
     are not. A non-finite score ranks last; ties keep the earlier grasp, so a scene guidance
     could not see (energy 0 or NaN throughout) keeps its first ``num_grasps``. Without a
-    guidance report, the first ``num_grasps``."""
+    guidance report, the first ``num_grasps``.
+
+    same: (B, M, M) bool or None (:func:`same_grasp`): which candidates are one grasp. Given,
+    the choice is greedy non-maximum suppression, as grasp detectors prune their candidates:
+    the best candidate first, then each time the best one that is not the same grasp as any
+    already chosen; a candidate away from the object (``touch_distance``) is never chosen
+    for being different. When no such candidate is left, the rest are the best remaining,
+    in rank order. Without a guidance report ``same`` is not used."""
     if by not in SELECTIONS:
         raise ValueError(f"selection must be one of {', '.join(SELECTIONS)}, got {by!r}")
     report = samples.guidance
@@ -371,7 +414,12 @@ def keep_best(
             # in score order
             away = (report.distance.to(key.device) > touch_distance).to(torch.uint8)
             order = order.gather(1, torch.sort(away.gather(1, order), dim=1, stable=True).indices)
-        order = order[:, :num_grasps]
+        else:
+            away = torch.zeros_like(key, dtype=torch.uint8)
+        if same is None:
+            order = order[:, :num_grasps]
+        else:
+            order = _distinct_first(order, same.to(order.device), away.bool(), num_grasps)
         keep = torch.sort(order, dim=1).values
     rows = torch.arange(B, device=keep.device)[:, None]
     if report is not None:
@@ -384,6 +432,30 @@ def keep_best(
             holding=None if report.holding is None else report.holding[rows, keep],
         )
     return dataclasses.replace(samples, hand=samples.hand[rows, keep], guidance=report)
+
+
+def _distinct_first(order: torch.Tensor, same: torch.Tensor, away: torch.Tensor, num: int):
+    """Greedy non-maximum suppression (:func:`keep_best`). order: (B, M) candidate ids, best
+    first; same: (B, M, M) bool; away: (B, M) bool, candidates that do not touch. Returns
+    (B, num) ids in the order chosen."""
+    B, M = order.shape
+    if same.shape != (B, M, M):
+        raise ValueError(f"same must be ({B}, {M}, {M}), got {tuple(same.shape)}")
+    rows = torch.arange(B, device=order.device)
+    chosen = torch.zeros(B, M, dtype=torch.bool, device=order.device)
+    covered = away.clone()  # candidates no longer chosen for being different
+    picks = []
+    for _ in range(num):
+        fresh = (~chosen & ~covered).gather(1, order)  # (B, M) in rank order
+        left = (~chosen).gather(1, order)
+        first = torch.where(
+            fresh.any(dim=1), fresh.byte().argmax(dim=1), left.byte().argmax(dim=1)
+        )  # argmax of a 0/1 row: its first 1
+        pick = order[rows, first]
+        chosen[rows, pick] = True
+        covered |= same[rows, pick]
+        picks.append(pick)
+    return torch.stack(picks, dim=1)
 
 
 def _draw(
@@ -493,6 +565,17 @@ def _draw(
         res = refine(H, problem=problem, config=g, normalizer=normalizer)
         H, nonfinite, after, steps_run = res.hand, res.nonfinite, res.energy_after, res.steps
         before = res.energy_before
+        if g.settle_steps > 0 and g.weights.repulsion > 0:
+            # Spread, then settle: the spread hands refined again without the repulsion, the
+            # prior now anchored where the spread left them; energies from here on are scored
+            # without the repulsion.
+            alone = dataclasses.replace(g.weights, repulsion=0.0)
+            problem = dataclasses.replace(problem, weights=alone)
+            settle = dataclasses.replace(g, refine_steps=g.settle_steps, weights=alone)
+            res = refine(H, problem=problem, config=settle, normalizer=normalizer)
+            H, after = res.hand, res.energy_after
+            nonfinite = nonfinite | res.nonfinite
+            steps_run += res.steps
     # Closing and the table lift move hands after refinement: their energy is scored once,
     # after both.
     drawn = H

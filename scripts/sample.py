@@ -3,7 +3,7 @@
     python scripts/sample.py --input FILE [--checkpoint CKPT] [--num K] --out DIR
         [--intrinsics fx,fy,cx,cy | --intrinsics camera.json] [--units mm]
         [--guidance none|guided|refined] [--sampler ddim|dpmsolver++] [--steps S] [--eta E]
-        [--repulsion W] [--best-of M] [--select energy|critic] [--seed N]
+        [--repulsion W] [--best-of M] [--select energy|critic] [--distinct] [--seed N]
         [--config sample.yaml] [--overwrite]
         [key=value ...]
 
@@ -18,7 +18,10 @@ and orientations within about 30° push apart), so they spread over different gr
 of least physics energy after guidance and refinement, at M times the sampling time; with
 --select critic it keeps the K that the shipped holding critic (a network trained on simulated
 grasps, which reads the hand and the observed object points) thinks likeliest to hold the
-object, and grasps.json gives each grasp's probability (``refinement.holding``).
+object, and grasps.json gives each grasp's probability (``refinement.holding``); --distinct
+makes --best-of prefer candidates that differ (wrists 2 cm or orientations 30° apart) over
+near-copies of those already kept. ``--config configs/sample/diverse.yaml`` turns on the
+default model's settings for different grasps (repulsion, best of 4 by the critic, distinct).
 
 FILE: a cloud (.ply, .pcd, .xyz, .npy, .npz) in camera-frame metres (OpenCV axes), or a depth
 image (16-bit .png in mm, .npy in m) with --intrinsics. ``key=value`` overrides reach every
@@ -44,7 +47,9 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
+from pathlib import Path
 
 from s2hgrasp.cli import (
     check_config_file,
@@ -91,6 +96,12 @@ def _parser() -> argparse.ArgumentParser:
         choices=("energy", "critic"),
         help="how --best-of ranks: least energy (default) or the holding critic",
     )
+    parser.add_argument(
+        "--distinct",
+        action="store_true",
+        default=None,
+        help="with --best-of: keep grasps that differ before near-copies of kept ones",
+    )
     parser.add_argument("--seed", type=int, help="sampling seed (default 0)")
     parser.add_argument("--config", help="YAML file of SampleConfig fields")
     parser.add_argument("--overwrite", action="store_true", help="replace a non-empty --out")
@@ -129,23 +140,25 @@ DEFAULT_MODEL_LOWEST_CAMERA_DEG = 27.0
 
 def _second_model() -> str:
     """The arguments that run the second shipped model with its settings file."""
-    import os
-    from pathlib import Path
-
     from s2hgrasp.pretrained import EDM_CHECKPOINT
 
     settings = Path(__file__).resolve().parents[1] / "configs" / "sample" / "edm_head.yaml"
     return f"--checkpoint {os.path.relpath(EDM_CHECKPOINT)} --config {os.path.relpath(settings)}"
 
 
+DIVERSE_SETTINGS = Path(__file__).resolve().parents[1] / "configs" / "sample" / "diverse.yaml"
+
+
 def _copies_hint(distinct: int, grasps: int, checkpoint: str | None) -> str | None:
-    """The line that points a user of the default model to the second one when the K grasps
-    of the cloud are near-copies (at most 2 distinct of 4 or more): the default model draws
-    one grasp per cloud. None otherwise, or when the user chose a checkpoint."""
+    """The line that points a user of the default model to its settings for different grasps
+    and to the second model when the K grasps of the cloud are near-copies (at most 2 distinct
+    of 4 or more): the default model draws one grasp per cloud. None otherwise, or when the
+    user chose a checkpoint."""
     if checkpoint is not None or grasps < 4 or distinct > 2:
         return None
     return (
-        "note: the default model draws one grasp per cloud; for different grasps run the "
+        "note: the default model draws one grasp per cloud; for different grasps add "
+        f"--config {os.path.relpath(DIVERSE_SETTINGS)} (about 4 times the time), or run the "
         f"second model: {_second_model()} (8 to 20 times the time per grasp)"
     )
 
@@ -225,6 +238,14 @@ def main(argv: list[str] | None = None) -> int:
         cfg.sampling.guidance.best_of = args.best_of
     if args.select is not None:
         cfg.sampling.guidance.select = args.select
+    if args.distinct is not None:
+        cfg.sampling.guidance.distinct = True
+    g = cfg.sampling.guidance
+    if g.distinct and (g.best_of <= 1 or g.mode == "none"):
+        print(
+            "note: distinct chooses among --best-of candidates of guided or refined sampling; "
+            "here it changes nothing (e.g. --best-of 4, or --config configs/sample/diverse.yaml)"
+        )
     done = sample_capture(
         input_path=args.input,
         out_dir=args.out,

@@ -418,7 +418,9 @@ def test_a_table_with_several_objects_says_which_one_was_grasped(script):
 def test_near_copies_of_the_default_model_point_to_the_second_model(script):
     hint = script._copies_hint(1, 8, None)
     assert hint is not None and "--checkpoint" in hint and "--config" in hint
-    for path in (hint.split("--checkpoint ")[1].split()[0], hint.split("--config ")[1].split()[0]):
+    configs = [part.split()[0] for part in hint.split("--config ")[1:]]
+    assert len(configs) == 2 and configs[0].endswith("diverse.yaml")  # same model first
+    for path in (hint.split("--checkpoint ")[1].split()[0], *configs):
         assert Path(path).is_file(), path
     assert script._copies_hint(2, 4, None) is not None
     assert script._copies_hint(3, 8, None) is None  # different enough
@@ -487,3 +489,33 @@ def test_a_capture_from_a_camera_held_in_portrait_gets_the_upright_captures_gras
     back = w_portrait @ Q  # into the upright capture's frame
     assert np.linalg.norm(back - w_up, axis=1).max() < 0.002
     assert np.linalg.norm(w_as_is @ Q - w_up, axis=1).min() > 0.02
+
+
+@pytest.mark.skipif(
+    not (SHIPPED_CHECKPOINT.is_file() and HOLDING_CRITIC.is_file()),
+    reason="needs the shipped model and holding critic",
+)
+def test_the_diverse_settings_give_the_example_different_grasps(tmp_path):
+    """The shipped model draws one grasp of the example eight times; with
+    configs/sample/diverse.yaml its eight grasps are distinct (2 cm / 30°), each still on the
+    object (within the selection's touch distance of an observed point)."""
+    from s2hgrasp.capture.pipeline import load_sampling_model
+    from s2hgrasp.config import load_config
+
+    model = load_sampling_model(SHIPPED_CHECKPOINT)
+    diverse = REPO / "configs" / "sample" / "diverse.yaml"
+    runs = {}
+    for name, path in (("default", None), ("diverse", diverse)):
+        cfg = load_config(SampleConfig, path, ("num=8", "render_png=false"))
+        done = sample_capture(input_path=EXAMPLE, out_dir=tmp_path / name, model=model, config=cfg)
+        runs[name] = done
+    one = runs["default"].record["per_cloud_diversity"]
+    many = runs["diverse"].record["per_cloud_diversity"]
+    assert one["distinct"] <= 2, one
+    assert many["distinct"] >= 6 and many["wrist_spread"] > 2 * one["wrist_spread"], many
+    from scipy.spatial import cKDTree
+
+    done = runs["diverse"]
+    tree = cKDTree(done.scene.object_cloud.astype(np.float64))
+    gaps = [tree.query(v.astype(np.float64))[0].min() for v in done.grasps.vertices]
+    assert max(gaps) <= 0.005, gaps

@@ -31,6 +31,9 @@ grasps of one scene (their wrists, scale ``weights.repulsion_wrist`` = 3 cm, and
 ``weights.repulsion_angle`` = 30°; ``s2hgrasp.guidance.energy``) to the energy of both the
 guided steps and refinement, e.g. ``sampling.guidance.weights.repulsion=1.0`` on sample.py.
 Grasps of different scenes never interact; with the weight 0 nothing changes, bit for bit.
+``settle_steps`` then refines the spread hands without it, and ``distinct`` makes ``best_of``
+keep candidates that differ before near-copies of those kept (``configs/sample/diverse.yaml``
+turns on all three for the default model).
 """
 
 from __future__ import annotations
@@ -128,6 +131,16 @@ class GuidanceConfig:
     With "critic" every returned grasp's probability is also reported (``holding`` in
     ``sample.py``'s JSON), ``best_of`` 1 included. critic: the critic's file (None: the
     shipped one, :data:`s2hgrasp.pretrained.HOLDING_CRITIC`).
+    distinct: with ``best_of`` > 1, choose different grasps first (greedy non-maximum
+    suppression, :func:`s2hgrasp.sampling.keep_best`): the best candidate, then each time the
+    best one that is not the same grasp as one already chosen (wrists within 2 cm and
+    orientations within 30°, the rule of the per-cloud "distinct" count), the rest by rank
+    when none is left. It can only choose among what was drawn: a model whose candidates are
+    one grasp needs ``weights.repulsion`` to spread them. False: the best by rank alone.
+    settle_steps: with ``weights.repulsion`` > 0 and mode "refined", this many more Adam steps
+    after refinement, without the repulsion and with the prior anchored at the spread hands
+    (spread, then settle: each hand comes to rest where the repulsion left it instead of where
+    the repulsion holds it against the energy); 0, the default, none.
     close_press: metres or None; after refinement each finger and the thumb close (bend at all
     their joints) until they press this far into the energy's object, by at most
     ``close_max_bend`` radians (:func:`s2hgrasp.guidance.guided.close_fingers`); None: off.
@@ -161,6 +174,8 @@ class GuidanceConfig:
     touch_distance: float = 0.005
     select: str = "energy"
     critic: str | None = None
+    distinct: bool = False
+    settle_steps: int = 0
     close_press: float | None = 0.0015
     close_max_bend: float = 1.0
     holding_weight: float = 0.0
@@ -205,6 +220,16 @@ class GuidanceConfig:
                 f"guidance weights.squeeze must be in [0, pull_radius = {w.pull_radius}) m, got "
                 f"{w.squeeze}"
             )
+        if (
+            isinstance(self.settle_steps, bool)
+            or not isinstance(self.settle_steps, int)
+            or self.settle_steps < 0
+        ):
+            raise ValueError(
+                f"guidance settle_steps must be an integer >= 0, got {self.settle_steps!r}"
+            )
+        if not isinstance(self.distinct, bool):
+            raise ValueError(f"guidance distinct must be true or false, got {self.distinct!r}")
         if self.select not in SELECTIONS:
             raise ValueError(
                 f"guidance select must be {' or '.join(SELECTIONS)}, got {self.select!r}"

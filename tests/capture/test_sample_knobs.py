@@ -37,6 +37,56 @@ def test_knobs_reach_the_sampling_config(script, tmp_path, monkeypatch):
     cfg = seen["config"].sampling
     assert cfg.eta == 0.7 and cfg.guidance.weights.repulsion == 2.5
     assert cfg.guidance.mode == "guided" and cfg.guidance.best_of == 3
+    assert cfg.guidance.distinct is False
+    with pytest.raises(SystemExit):
+        script.main([*argv, "--distinct"])
+    assert seen["config"].sampling.guidance.distinct is True
+
+
+def test_distinct_without_candidates_to_choose_from_says_so(script, tmp_path, monkeypatch, capsys):
+    import s2hgrasp.capture.pipeline as pipeline
+
+    def fake(**kw):
+        raise SystemExit(0)
+
+    monkeypatch.setattr(pipeline, "sample_capture", fake)
+    base = ["--input", str(EXAMPLE), "--out", str(tmp_path / "o"), "--distinct"]
+    for extra, noted in (([], True), (["--best-of", "3"], False),
+                         (["--best-of", "3", "--guidance", "none"], True)):  # fmt: skip
+        with pytest.raises(SystemExit):
+            script.main([*base, *extra])
+        assert ("changes nothing" in capsys.readouterr().out) is noted, extra
+
+
+def test_the_diverse_settings_keep_the_default_energy_but_repulsion(script, tmp_path, monkeypatch):
+    """configs/sample/diverse.yaml changes the selection, the repulsion and settling, nothing
+    else of the default guidance (a partial weights section must not reset the other
+    weights)."""
+    import dataclasses
+
+    import s2hgrasp.capture.pipeline as pipeline
+    from s2hgrasp.guidance.config import GuidanceConfig
+
+    seen = {}
+
+    def fake(**kw):
+        seen.update(kw)
+        raise SystemExit(0)
+
+    monkeypatch.setattr(pipeline, "sample_capture", fake)
+    argv = ["--input", str(EXAMPLE), "--out", str(tmp_path / "o"),
+            "--config", str(script.DIVERSE_SETTINGS)]  # fmt: skip
+    with pytest.raises(SystemExit):
+        script.main(argv)
+    g = seen["config"].sampling.guidance
+    assert g.distinct and g.best_of > 1 and g.select == "critic" and g.weights.repulsion > 0
+    default = GuidanceConfig()
+    changed = {"best_of", "select", "distinct", "settle_steps", "weights"}
+    for f in dataclasses.fields(GuidanceConfig):
+        if f.name not in changed:
+            assert getattr(g, f.name) == getattr(default, f.name), f.name
+    w = dataclasses.replace(g.weights, repulsion=default.weights.repulsion)
+    assert w == default.weights
 
 
 @pytest.mark.parametrize("flag", ["--eta", "--repulsion"])

@@ -4,10 +4,12 @@ the returned grasps are the least-energy ones of the very draws a larger request
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import pytest
 import torch
 
+from s2hgrasp.guidance import guided
 from s2hgrasp.guidance.config import GuidanceConfig
 from s2hgrasp.sampling import (
     GraspSamples,
@@ -174,3 +176,164 @@ def test_keep_best_by_critic_and_without_scores():
     assert unscored.hand[0, :, 0].tolist() == [0.0, 1.0]  # no scores: the first drawn
     with pytest.raises(ValueError, match="selection must be one of"):
         keep_best(GraspSamples(hand=hand, guidance=report), num_grasps=2, by="luck")
+
+
+# ---------------------------------------------------------------------------------------------
+# Distinct grasps first (GuidanceConfig.distinct): greedy non-maximum suppression
+# ---------------------------------------------------------------------------------------------
+
+
+def _hands(wrists, angles_deg, hand):
+    """(1, M, 61) hands of mean shape, no finger pose, wrists (M, 3) m, rotations about z."""
+    from s2hgrasp.hand.params import GLOBAL_ORIENT, TRANSL
+
+    M = len(wrists)
+    H = torch.zeros(1, M, 61)
+    j0 = hand.rest_joints(torch.zeros(1, 10))[0, 0]
+    H[0, :, TRANSL] = torch.tensor(wrists, dtype=torch.float32) - j0
+    H[0, :, GLOBAL_ORIENT] = torch.tensor(
+        [[0.0, 0.0, math.radians(a)] for a in angles_deg], dtype=torch.float32
+    )
+    return H
+
+
+def test_same_grasp_matches_the_distinct_count_rule(hand):
+    """Against the metric's own definition: scipy rotations and numpy distances of the wrists
+    the hand layer puts at J0(β) + T, on random hands (and with shapes, so β matters)."""
+    import numpy as np
+    from scipy.spatial.transform import Rotation
+
+    from s2hgrasp.hand.params import BETAS, GLOBAL_ORIENT, TRANSL
+    from s2hgrasp.metrics.diversity import SAME_ANGLE, SAME_WRIST
+    from s2hgrasp.sampling import same_grasp
+
+    g = torch.Generator().manual_seed(3)
+    M = 24
+    H = torch.zeros(2, M, 61)
+    H[..., TRANSL] = 0.01 * torch.randn(2, M, 3, generator=g)
+    H[..., GLOBAL_ORIENT] = 0.2 * torch.randn(2, M, 3, generator=g)
+    H[..., BETAS] = torch.randn(2, M, 10, generator=g)
+    got = same_grasp(H, hand)
+    assert got.shape == (2, M, M) and bool(got.diagonal(dim1=1, dim2=2).all())
+    wrist = hand.forward_vector(H.reshape(-1, 61)).joints[:, 0].reshape(2, M, 3).double().numpy()
+    for b in range(2):
+        rot = Rotation.from_rotvec(H[b, :, GLOBAL_ORIENT].double().numpy())
+        angle = np.array(
+            [[(rot[i].inv() * rot[j]).magnitude() for j in range(M)] for i in range(M)]
+        )
+        dist = np.linalg.norm(wrist[b][:, None] - wrist[b][None], axis=-1)
+        ref = (dist <= SAME_WRIST) & (angle <= SAME_ANGLE)
+        # pairs within 1e-5 of a threshold may fall either way in float32
+        clear = (np.abs(dist - SAME_WRIST) > 1e-5) & (np.abs(angle - SAME_ANGLE) > 1e-5)
+        assert np.array_equal(got[b].numpy()[clear], ref[clear])
+        assert 0 < ref.sum() - M < M * (M - 1)  # both kinds of pairs occur
+
+
+def test_distinct_selection_suppresses_copies_of_a_chosen_grasp(hand):
+    from s2hgrasp.sampling import same_grasp
+
+    # energies rank 0 < 1 < 2 < 3 < 4; grasps 1 and 2 are copies of 0 (1 cm / 10° away), 3 is
+    # 5 cm away, 4 turned 90°
+    H = _hands(
+        [[0, 0, 0], [0.01, 0, 0], [0, 0.01, 0], [0.05, 0, 0], [0, 0, 0]], [0, 10, 0, 0, 90], hand
+    )
+    report = _report([0.0, 1.0, 2.0, 3.0, 4.0])
+    plain = keep_best(GraspSamples(hand=H, guidance=report), num_grasps=3)
+    assert torch.equal(plain.hand, H[:, [0, 1, 2]])
+    same = same_grasp(H, hand)
+    out = keep_best(GraspSamples(hand=H, guidance=report), num_grasps=3, same=same)
+    assert torch.equal(out.hand, H[:, [0, 3, 4]])  # drawn order; 1 and 2 suppressed
+    assert out.guidance.energy_after[0].tolist() == [0.0, 3.0, 4.0]
+    # more grasps asked than there are distinct ones: the rest by rank
+    four = keep_best(GraspSamples(hand=H, guidance=report), num_grasps=4, same=same)
+    assert torch.equal(four.hand, H[:, [0, 1, 3, 4]])
+    # all one grasp: exactly the plain choice
+    one = torch.ones(1, 5, 5, dtype=torch.bool)
+    assert torch.equal(
+        keep_best(GraspSamples(hand=H, guidance=report), num_grasps=3, same=one).hand, plain.hand
+    )
+
+
+def test_distinct_selection_never_prefers_a_grasp_that_does_not_touch(hand):
+    from s2hgrasp.sampling import same_grasp
+
+    H = _hands([[0, 0, 0], [0.01, 0, 0], [0.2, 0, 0]], [0, 0, 0], hand)
+    report = dataclasses.replace(
+        _report([0.0, 1.0, -1.0]), distance=torch.tensor([[0.0, 0.001, 0.3]])
+    )
+    out = keep_best(
+        GraspSamples(hand=H, guidance=report),
+        num_grasps=2,
+        touch_distance=0.005,
+        same=same_grasp(H, hand),
+    )
+    # grasp 2 is different and of least energy but 30 cm away: the touching copy comes first
+    assert torch.equal(out.hand, H[:, [0, 1]])
+
+
+def test_distinct_sampling_chooses_among_the_same_candidates(net, batch):
+    from s2hgrasp.metrics.diversity import SAME_ANGLE, SAME_WRIST
+    from s2hgrasp.sampling import same_grasp
+
+    rep = dataclasses.replace(GuidanceConfig().weights, repulsion=1.0)
+    every = _draw(net, batch, num=3 * K, weights=rep)
+    plain = _draw(net, batch, num=K, best_of=3, weights=rep)
+    spread = _draw(net, batch, num=K, best_of=3, weights=rep, distinct=True)
+    same = same_grasp(every.hand, net.hand)
+    n_distinct = []
+    for b in range(2):
+        rows = [int(torch.nonzero((every.hand[b] == h).all(-1))[0]) for h in spread.hand[b]]
+        assert rows == sorted(rows) and len(set(rows)) == K  # drawn order, no repeats
+        sub = same[b][rows][:, rows]
+        n_distinct.append(int((~sub).sum()))
+        plain_rows = [int(torch.nonzero((every.hand[b] == h).all(-1))[0]) for h in plain.hand[b]]
+        assert int((~same[b][rows][:, rows]).sum()) >= int(
+            (~same[b][plain_rows][:, plain_rows]).sum()
+        )
+    assert SAME_WRIST > 0 and SAME_ANGLE > 0
+    assert sum(n_distinct) > 0  # some chosen pairs differ: the check above can bite
+
+
+@pytest.mark.parametrize("bad", [1, "yes", None])
+def test_distinct_must_be_a_boolean(bad):
+    with pytest.raises(ValueError, match="distinct"):
+        GuidanceConfig(distinct=bad).validate()
+
+
+# ---------------------------------------------------------------------------------------------
+# Spread, then settle (GuidanceConfig.settle_steps)
+# ---------------------------------------------------------------------------------------------
+
+
+def test_settling_lowers_the_energy_without_repulsion_and_is_off_by_default(
+    net, batch, make_problem
+):
+    """After refinement with repulsion, settle_steps more Adam steps without it, anchored at
+    the spread hands: no grasp ends with more energy (repulsion left out) than it had spread,
+    some end with less; settle_steps 0, or no repulsion, change nothing bit for bit."""
+    rep = dataclasses.replace(GuidanceConfig().weights, repulsion=1.0)
+    plain = dict(weights=rep, close_press=None, table_clearance=None)
+    spread = _draw(net, batch, num=K, **plain)
+    settled = _draw(net, batch, num=K, settle_steps=6, **plain)
+    assert settled.guidance.refine_steps == spread.guidance.refine_steps + 6
+    alone = make_problem(dataclasses.replace(GuidanceConfig(), weights=rep))
+    alone = dataclasses.replace(alone, weights=dataclasses.replace(rep, repulsion=0.0))
+    e_spread = guided.problem_energy(spread.hand, problem=alone)
+    e_settled = guided.problem_energy(settled.hand, problem=alone)
+    assert bool((e_settled <= e_spread + 1e-6).all())
+    assert bool((e_settled < e_spread - 1e-6).any())
+    assert torch.equal(settled.guidance.energy_after, e_settled)  # reported without repulsion
+    # off: 0 steps, or no repulsion to settle from
+    again = _draw(net, batch, num=K, settle_steps=0, **plain)
+    assert torch.equal(again.hand, spread.hand)
+    no_rep = dict(close_press=None, table_clearance=None)
+    assert torch.equal(
+        _draw(net, batch, num=K, settle_steps=6, **no_rep).hand,
+        _draw(net, batch, num=K, **no_rep).hand,
+    )
+
+
+@pytest.mark.parametrize("bad", [-1, 1.5, True])
+def test_settle_steps_must_be_a_nonnegative_integer(bad):
+    with pytest.raises(ValueError, match="settle_steps"):
+        GuidanceConfig(settle_steps=bad).validate()
