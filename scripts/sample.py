@@ -158,7 +158,7 @@ def _copies_hint(distinct: int, grasps: int, checkpoint: str | None) -> str | No
         return None
     return (
         "note: the default model draws one grasp per cloud; for different grasps add "
-        f"--config {os.path.relpath(DIVERSE_SETTINGS)} (about 4 times the time), or run the "
+        f"--config {os.path.relpath(DIVERSE_SETTINGS)} (about twice the time), or run the "
         f"second model: {_second_model()} (8 to 20 times the time per grasp)"
     )
 
