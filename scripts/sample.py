@@ -21,7 +21,8 @@ grasps, which reads the hand and the observed object points) thinks likeliest to
 object, and grasps.json gives each grasp's probability (``refinement.holding``); --distinct
 makes --best-of prefer candidates that differ (wrists 2 cm or orientations 30° apart) over
 near-copies of those already kept. ``--config configs/sample/diverse.yaml`` turns on the
-default model's settings for different grasps (repulsion, best of 4 by the critic, distinct).
+default model's settings for different grasps (repulsion, settling, best of 4 by the critic,
+distinct).
 
 FILE: a cloud (.ply, .pcd, .xyz, .npy, .npz) in camera-frame metres (OpenCV axes), or a depth
 image (16-bit .png in mm, .npy in m) with --intrinsics. ``key=value`` overrides reach every
@@ -149,17 +150,24 @@ def _second_model() -> str:
 DIVERSE_SETTINGS = Path(__file__).resolve().parents[1] / "configs" / "sample" / "diverse.yaml"
 
 
-def _copies_hint(distinct: int, grasps: int, checkpoint: str | None) -> str | None:
+def _copies_hint(
+    distinct: int, grasps: int, checkpoint: str | None, *, chose_distinct: bool = False
+) -> str | None:
     """The line that points a user of the default model to its settings for different grasps
-    and to the second model when the K grasps of the cloud are near-copies (at most 2 distinct
-    of 4 or more): the default model draws one grasp per cloud. None otherwise, or when the
-    user chose a checkpoint."""
+    (unless ``chose_distinct``: distinct selection among repelled candidates was on) and to the
+    second model when the K grasps of the cloud are near-copies (at most 2 distinct of 4 or
+    more): the default model draws one grasp per cloud. None otherwise, or when the user chose
+    a checkpoint."""
     if checkpoint is not None or grasps < 4 or distinct > 2:
         return None
+    same_model = (
+        ""
+        if chose_distinct
+        else f"add --config {os.path.relpath(DIVERSE_SETTINGS)} (about twice the time), or "
+    )
     return (
-        "note: the default model draws one grasp per cloud; for different grasps add "
-        f"--config {os.path.relpath(DIVERSE_SETTINGS)} (about twice the time), or run the "
-        f"second model: {_second_model()} (8 to 20 times the time per grasp)"
+        f"note: the default model draws one grasp per cloud; for different grasps {same_model}"
+        f"run the second model: {_second_model()} (8 to 20 times the time per grasp)"
     )
 
 
@@ -240,8 +248,10 @@ def main(argv: list[str] | None = None) -> int:
         cfg.sampling.guidance.select = args.select
     if args.distinct is not None:
         cfg.sampling.guidance.distinct = True
-    g = cfg.sampling.guidance
-    if g.distinct and (g.best_of <= 1 or g.mode == "none"):
+    guidance = cfg.sampling.guidance
+    # the recipe of configs/sample/diverse.yaml (or the user's own of the same kind) is on
+    spread = guidance.distinct and guidance.best_of > 1 and guidance.weights.repulsion > 0
+    if guidance.distinct and (guidance.best_of <= 1 or guidance.mode == "none"):
         print(
             "note: distinct chooses among --best-of candidates of guided or refined sampling; "
             "here it changes nothing (e.g. --best-of 4, or --config configs/sample/diverse.yaml)"
@@ -288,7 +298,7 @@ def main(argv: list[str] | None = None) -> int:
             f"(2 cm / 30°), wrist spread {100 * div['wrist_spread']:.1f} cm, mean pairwise "
             f"rotation {math.degrees(div['mean_pairwise_rotation']):.0f}°"
         )
-        hint = _copies_hint(div["distinct"], div["grasps"], args.checkpoint)
+        hint = _copies_hint(div["distinct"], div["grasps"], args.checkpoint, chose_distinct=spread)
         if hint is not None:
             print(hint)
     if done.png is not None:

@@ -426,6 +426,9 @@ def test_near_copies_of_the_default_model_point_to_the_second_model(script):
     assert script._copies_hint(3, 8, None) is None  # different enough
     assert script._copies_hint(1, 3, None) is None  # too few grasps to say
     assert script._copies_hint(1, 8, "mine.pt") is None  # the user chose the model
+    # the diverse settings were already on: only the second model is named
+    again = script._copies_hint(1, 8, None, chose_distinct=True)
+    assert "diverse.yaml" not in again and "--checkpoint" in again
 
 
 @pytest.mark.skipif(
