@@ -11,8 +11,10 @@ former neighbour searches and FPS loop, no EMA) and after (the current code with
 update), alternating in one run; --profile N adds the N top operators of one step of each.
 The guidance part (``--parts guidance``) samples 16 grasps of the example capture
 (``data/examples/duck_on_table.ply``) with the shipped model and ``scripts/sample.py``'s
-sampling defaults, unguided, guided and guided + refined, alternating, and prints what guidance
-adds per call (encode, solver loop, energy set-up, guidance and refinement; no files).
+sampling defaults, unguided, guided and guided + refined, and with
+``configs/sample/diverse.yaml`` (different grasps: 4 × 16 candidates, repulsion, settling,
+distinct selection by the critic), alternating, and prints what guidance adds per call
+(encode, solver loop, energy set-up, guidance and refinement; no files).
 
 The training rows (:func:`training_rows`) time full optimizer steps of a training config's
 network side by side: "before" runs the former neighbour searches and FPS loop
@@ -521,10 +523,11 @@ def format_table(rows: list[BenchRow]) -> str:
 
 def guidance_rows(*, device: torch.device, repeats: int, num_grasps: int = 16) -> list:
     """Seconds per call of ``generate_grasps`` for ``num_grasps`` grasps of the example capture
-    with the shipped model, per guidance mode (the other settings: ``SamplingConfig()``), the
-    modes alternating ``repeats`` times after one warm-up round; the median is reported."""
+    with the shipped model, per guidance mode (the other settings: ``SamplingConfig()``) and with
+    ``configs/sample/diverse.yaml``, alternating ``repeats`` times after one warm-up round; the
+    median is reported."""
     from s2hgrasp.capture.io import read_capture
-    from s2hgrasp.capture.pipeline import load_sampling_model
+    from s2hgrasp.capture.pipeline import SampleConfig, load_sampling_model
     from s2hgrasp.capture.preprocess import PreprocessConfig, prepare_scene
     from s2hgrasp.inference import generate_grasps
     from s2hgrasp.pretrained import SHIPPED_CHECKPOINT
@@ -535,12 +538,17 @@ def guidance_rows(*, device: torch.device, repeats: int, num_grasps: int = 16) -
     scene = prepare_scene(capture.points, units="m", config=PreprocessConfig())
     model = load_sampling_model(SHIPPED_CHECKPOINT, device=str(device))
     base = SamplingConfig()
-    times: dict[str, list[float]] = {m: [] for m in ("none", "guided", "refined")}
+    configs = {
+        mode: dataclasses.replace(base, guidance=dataclasses.replace(base.guidance, mode=mode))
+        for mode in ("none", "guided", "refined")
+    }
+    diverse = root / "configs" / "sample" / "diverse.yaml"
+    configs["refined, configs/sample/diverse.yaml"] = load_config(
+        SampleConfig, diverse, ()
+    ).sampling
+    times: dict[str, list[float]] = {m: [] for m in configs}
     for round_ in range(repeats + 1):
-        for mode in times:
-            config = dataclasses.replace(
-                base, guidance=dataclasses.replace(base.guidance, mode=mode)
-            )
+        for mode, config in configs.items():
             if device.type == "cuda":
                 torch.cuda.synchronize()
             start = time.perf_counter()
@@ -591,7 +599,7 @@ def main(argv: list[str] | None = None) -> int:
         help="comma list of encoders,train,sample,solvers,guidance (train: optimizer steps of "
         "--train-config before/after; solvers: the denoiser step with the scene memory shared "
         "vs repeated per grasp, and DDIM 50 vs DPM-Solver++ 10 for 16 grasps; guidance: 16 "
-        "grasps of the example capture, unguided / guided / refined)",
+        "grasps of the example capture, unguided / guided / refined / diverse.yaml)",
     )
     ap.add_argument(
         "--train-config",
@@ -647,7 +655,9 @@ def main(argv: list[str] | None = None) -> int:
         if "none" in by_mode and d == by_mode["none"].device:
             base = by_mode["none"].seconds
             extra = ", ".join(
-                f"{m} +{by_mode[m].seconds - base:.2f} s" for m in ("guided", "refined")
+                f"{m} +{by_mode[m].seconds - base:.2f} s"
+                for m in ("guided", "refined", "configs/sample/diverse.yaml")
+                if m in by_mode
             )
             print(f"guidance [{d}], 16 grasps: unguided {base:.2f} s; {extra}")
     for d in devices if train_cfg is not None else ():

@@ -163,7 +163,7 @@ def _copies_hint(
     same_model = (
         ""
         if chose_distinct
-        else f"add --config {os.path.relpath(DIVERSE_SETTINGS)} (about twice the time), or "
+        else f"add --config {os.path.relpath(DIVERSE_SETTINGS)} (two to three times the time), or "
     )
     return (
         f"note: the default model draws one grasp per cloud; for different grasps {same_model}"

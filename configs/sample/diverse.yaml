@@ -4,8 +4,8 @@
 # grasp. Here 4 × K candidates are refined with a weak repulsion between them (wrists 3 cm and
 # orientations 30° apart push away), then settle for 15 more steps without it, and the K
 # returned are chosen by the holding critic with near-copies of an already chosen grasp passed
-# over (distinct: greedy non-maximum suppression). About twice the sampling time of the
-# default settings on two cores (the candidates are refined in one batch); 0.05-0.1 cm deeper
+# over (distinct: greedy non-maximum suppression). Two to three times the sampling time of
+# the default settings on two cores (the candidates are refined in one batch); 0.05-0.1 cm deeper
 # in the object than the default's one grasp. Measured in the README ("Different grasps from
 # the default model").
 sampling:
