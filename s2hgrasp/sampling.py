@@ -43,6 +43,7 @@ from typing import Any, Literal, Protocol, runtime_checkable
 import torch
 from torch import nn
 
+from s2hgrasp.config import check_one_of
 from s2hgrasp.guidance.config import SELECTIONS, GuidanceConfig
 from s2hgrasp.hand.params import HAND_DIM
 
@@ -83,8 +84,7 @@ class SamplingConfig:
     guidance: GuidanceConfig = dataclasses.field(default_factory=GuidanceConfig)
 
     def validate(self) -> None:
-        if self.sampler not in SAMPLERS:
-            raise ValueError(f"sampler must be one of {', '.join(SAMPLERS)}, got {self.sampler!r}")
+        check_one_of("sampler", self.sampler, SAMPLERS)
         if self.steps is not None and self.steps < 1:
             raise ValueError(f"steps must be at least 1, got {self.steps}")
         if self.eta is not None and self.eta < 0:
@@ -243,8 +243,7 @@ def make_step_sampler(kind: str, schedule: Any, *, clip_sample: float | None) ->
     """The solver of ``kind`` over ``schedule`` (``set_timesteps``, ``timesteps``, ``step``)."""
     from s2hgrasp.diffusion.solvers import make_sampler
 
-    if kind not in SAMPLERS:
-        raise ValueError(f"sampler must be one of {', '.join(SAMPLERS)}, got {kind!r}")
+    check_one_of("sampler", kind, SAMPLERS)
     return make_sampler(kind, schedule, clip_sample=clip_sample)  # type: ignore[arg-type]
 
 
@@ -351,17 +350,16 @@ def same_grasp(
     the per-cloud "distinct" count (:mod:`s2hgrasp.metrics.diversity`): wrists (the hand
     layer's J0(β) + T) within ``same_wrist`` (default ``SAME_WRIST``, 2 cm) and orientations
     within ``same_angle`` (default ``SAME_ANGLE``, 30°) of each other. The diagonal is True."""
+    from s2hgrasp.guidance.energy import hand_wrists
     from s2hgrasp.hand.lbs import axis_angle_to_matrix
-    from s2hgrasp.hand.params import BETAS, GLOBAL_ORIENT, TRANSL
+    from s2hgrasp.hand.params import GLOBAL_ORIENT
     from s2hgrasp.metrics.diversity import SAME_ANGLE, SAME_WRIST
 
     same_wrist = SAME_WRIST if same_wrist is None else same_wrist
     same_angle = SAME_ANGLE if same_angle is None else same_angle
-    B, M, _ = hand_params.shape
     with torch.no_grad():
         H = hand_params.detach().to(getattr(hand, "dtype", hand_params.dtype))
-        j0 = hand.rest_joints(H[..., BETAS].reshape(B * M, -1))[:, 0].view(B, M, 3)
-        wrist = (j0 + H[..., TRANSL]).double()
+        wrist = hand_wrists(H, hand).double()
         R = axis_angle_to_matrix(H[..., GLOBAL_ORIENT].double())  # (B, M, 3, 3)
         trace = torch.einsum("bkij,blij->bkl", R, R)  # tr(R_kᵀ R_l) = 1 + 2 cos θ
         cos = ((trace - 1.0) / 2.0).clamp(-1.0, 1.0)
@@ -391,8 +389,7 @@ def keep_best(
     already chosen; a candidate away from the object (``touch_distance``) is never chosen
     for being different. When no such candidate is left, the rest are the best remaining,
     in rank order. Without a guidance report ``same`` is not used."""
-    if by not in SELECTIONS:
-        raise ValueError(f"selection must be one of {', '.join(SELECTIONS)}, got {by!r}")
+    check_one_of("selection", by, SELECTIONS)
     report = samples.guidance
     B, M = samples.hand.shape[:2]
     if not 1 <= num_grasps <= M:

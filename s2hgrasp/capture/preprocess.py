@@ -85,6 +85,7 @@ import dataclasses
 import numpy as np
 
 from s2hgrasp.capture.errors import InputError
+from s2hgrasp.config import check_one_of
 from s2hgrasp.scenes.cameras import LEVEL_VIEW_MODES, level_view, rotation_angle_deg
 
 __all__ = [
@@ -181,15 +182,8 @@ class PreprocessConfig:
             raise ValueError(
                 f"level_min_turn_deg must be in [0, 180), got {self.level_min_turn_deg}"
             )
-        if self.object_select not in OBJECT_SELECT_MODES:
-            raise ValueError(
-                f"object_select must be one of {', '.join(OBJECT_SELECT_MODES)}, "
-                f"got {self.object_select!r}"
-            )
-        if self.level_view not in LEVEL_VIEW_MODES:
-            raise ValueError(
-                f"level_view must be one of {', '.join(LEVEL_VIEW_MODES)}, got {self.level_view!r}"
-            )
+        check_one_of("object_select", self.object_select, OBJECT_SELECT_MODES)
+        check_one_of("level_view", self.level_view, LEVEL_VIEW_MODES)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -3,6 +3,7 @@
 from s2hgrasp.config.core import (
     ConfigError,
     apply_overrides,
+    check_one_of,
     config_to_dict,
     from_dict,
     load_config,
@@ -12,6 +13,7 @@ from s2hgrasp.config.core import (
 __all__ = [
     "ConfigError",
     "apply_overrides",
+    "check_one_of",
     "config_to_dict",
     "from_dict",
     "load_config",

@@ -23,6 +23,14 @@ class ConfigError(ValueError):
     """A config file or override that does not match the dataclass schema."""
 
 
+def check_one_of(name: str, value: Any, choices: typing.Iterable[str]) -> None:
+    """Raise ``ValueError("{name} must be one of a, b, c, got 'x'")`` unless value is one of
+    ``choices``: the one wording of every setting that takes one of a few names."""
+    choices = tuple(choices)
+    if value not in choices:
+        raise ValueError(f"{name} must be one of {', '.join(choices)}, got {value!r}")
+
+
 def _is_dataclass_type(tp: Any) -> bool:
     return isinstance(tp, type) and dataclasses.is_dataclass(tp)
 

@@ -43,6 +43,7 @@ import math
 from pathlib import Path
 from typing import Literal
 
+from s2hgrasp.config import check_one_of
 from s2hgrasp.guidance.energy import EnergyWeights
 
 __all__ = [
@@ -181,10 +182,7 @@ class GuidanceConfig:
     holding_weight: float = 0.0
 
     def validate(self) -> None:
-        if self.mode not in GUIDANCE_MODES:
-            raise ValueError(
-                f"guidance mode must be one of {', '.join(GUIDANCE_MODES)}, got {self.mode!r}"
-            )
+        check_one_of("guidance mode", self.mode, GUIDANCE_MODES)
         if self.last_steps is not None and self.last_steps < 0:
             raise ValueError(f"guidance last_steps must be >= 0, got {self.last_steps}")
         for name in (
@@ -241,16 +239,8 @@ class GuidanceConfig:
             raise ValueError(
                 f"guidance inside must be winding, both or nearest, got {self.inside!r}"
             )
-        if self.object_estimate not in OBJECT_ESTIMATES:
-            raise ValueError(
-                f"guidance object_estimate must be one of {', '.join(OBJECT_ESTIMATES)}, got "
-                f"{self.object_estimate!r}"
-            )
-        if self.mirror_centre not in MIRROR_CENTRES:
-            raise ValueError(
-                f"guidance mirror_centre must be one of {', '.join(MIRROR_CENTRES)}, got "
-                f"{self.mirror_centre!r}"
-            )
+        check_one_of("guidance object_estimate", self.object_estimate, OBJECT_ESTIMATES)
+        check_one_of("guidance mirror_centre", self.mirror_centre, MIRROR_CENTRES)
         if self.close_press is not None and not 0 <= self.close_press <= 0.01:
             raise ValueError(
                 f"guidance close_press must be None or in [0, 0.01] m, got {self.close_press}"

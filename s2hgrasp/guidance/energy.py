@@ -68,6 +68,7 @@ import weakref
 import torch
 from torch import Tensor
 
+from s2hgrasp.config import check_one_of
 from s2hgrasp.geometry.knn import (
     PointGrid,
     build_point_grid,
@@ -102,6 +103,7 @@ __all__ = [
     "grasp_energy",
     "pull_vertex_ids",
     "guidance_vertex_ids",
+    "hand_wrists",
 ]
 
 # MANO joint order: 0 wrist, index 1-3, middle 4-6, pinky 7-9, ring 10-12, thumb 13-15;
@@ -156,10 +158,7 @@ class ObjectSurface:
             raise ValueError(
                 f"normals {tuple(self.normals.shape)} must match points {tuple(self.points.shape)}"
             )
-        if self.inside_rule not in INSIDE_RULES:
-            raise ValueError(
-                f"inside must be one of {', '.join(INSIDE_RULES)}, got {self.inside_rule!r}"
-            )
+        check_one_of("inside", self.inside_rule, INSIDE_RULES)
         if self.areas is not None and self.areas.shape != self.points.shape[:2]:
             raise ValueError(
                 f"areas {tuple(self.areas.shape)} must be {tuple(self.points.shape[:2])}"
@@ -450,8 +449,7 @@ def object_surface(
     offset = None
     if max_wall is not None:
         offset = sheet_offsets(points, normals, k=k, max_thickness=max_wall)
-    if inside not in INSIDE_RULES:
-        raise ValueError(f"inside must be one of {', '.join(INSIDE_RULES)}, got {inside!r}")
+    check_one_of("inside", inside, INSIDE_RULES)
     areas = None if inside == "nearest" else point_areas(points)
     return ObjectSurface(
         points=points,
@@ -844,13 +842,18 @@ def repulsion_energy(
     return 0.5 * (kernel * off).sum(-1)
 
 
-def hand_repulsion(H: Tensor, hand, *, weights: EnergyWeights) -> Tensor:
-    """:func:`repulsion_energy` of (B, K, 61) hands: wrist J0(β) + T (β detached), R."""
+def hand_wrists(H: Tensor, hand) -> Tensor:
+    """(B, K, 3) wrist-joint positions of (B, K, 61) hands: J0(β) + T (global rotation turns the
+    hand about its wrist), differentiable in T, β detached."""
     B, K, _ = H.shape
     betas = H[..., BETAS].detach().reshape(B * K, -1)
-    j0 = hand.rest_joints(betas)[:, 0].view(B, K, 3)
+    return hand.rest_joints(betas)[:, 0].view(B, K, 3) + H[..., TRANSL]
+
+
+def hand_repulsion(H: Tensor, hand, *, weights: EnergyWeights) -> Tensor:
+    """:func:`repulsion_energy` of (B, K, 61) hands: wrist J0(β) + T (β detached), R."""
     return repulsion_energy(
-        j0 + H[..., TRANSL],
+        hand_wrists(H, hand),
         H[..., GLOBAL_ORIENT],
         wrist_scale=weights.repulsion_wrist,
         angle_scale=weights.repulsion_angle,

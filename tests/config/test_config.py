@@ -5,7 +5,7 @@ from pathlib import Path
 
 import pytest
 
-from s2hgrasp.config import ConfigError, load_config, save_config
+from s2hgrasp.config import ConfigError, check_one_of, load_config, save_config
 
 
 @dataclasses.dataclass
@@ -89,3 +89,10 @@ def test_round_trip(tmp_path):
 def test_missing_file():
     with pytest.raises(ConfigError, match="does not exist"):
         load_config(Outer, "/nonexistent.yaml")
+
+
+def test_check_one_of_names_the_setting_the_choices_and_the_value():
+    check_one_of("mode", "b", ("a", "b"))  # a member: nothing raised
+    with pytest.raises(ValueError) as err:
+        check_one_of("guidance mode", "z", ("none", "guided"))
+    assert str(err.value) == "guidance mode must be one of none, guided, got 'z'"
