@@ -20,9 +20,14 @@ of least physics energy after guidance and refinement, at M times the sampling t
 grasps, which reads the hand and the observed object points) thinks likeliest to hold the
 object, and grasps.json gives each grasp's probability (``refinement.holding``); --distinct
 makes --best-of prefer candidates that differ (wrists 2 cm or orientations 30° apart) over
-near-copies of those already kept. ``--config configs/sample/diverse.yaml`` turns on the
-default model's settings for different grasps (repulsion, settling, best of 4 by the critic,
-distinct).
+near-copies of those already kept.
+
+Settings: without --config, the default model (named by --checkpoint or not) samples with its
+settings file configs/sample/diverse.yaml, which it prints (its draws alone are near-copies of
+one grasp; the file draws 4 × K candidates with a weak repulsion and settling, and keeps K
+distinct ones chosen by the critic); ``--config configs/sample/single.yaml`` gives one draw per
+grasp (the library's defaults, about half the time). Any other checkpoint starts from the
+library's defaults. The flags above change single fields of whichever settings are loaded.
 
 FILE: a cloud (.ply, .pcd, .xyz, .npy, .npz) in camera-frame metres (OpenCV axes), or a depth
 image (16-bit .png in mm, .npy in m) with --intrinsics. ``key=value`` overrides reach every
@@ -32,8 +37,9 @@ the end, and a .s2hgrasp-sample marker. scene.png shows the object points, the t
 hand from two viewpoints side by side, grasp k in colour k of a fixed palette (the viewer uses
 the same colours); grasps.json's per_cloud_diversity gives the spread of the K grasps (wrist
 spread, mean pairwise rotation, in-cloud σ², distinct grasps at 2 cm / 30°). When the default
-model's K grasps are near-copies (at most 2 distinct of 4 or more), a printed note names the
-second shipped model and its settings file, which draw different grasps; grasps.json's
+model's K grasps are near-copies (at most 2 distinct of 4 or more), a printed note names its
+default settings file (unless it was on) and the second shipped model with its settings file,
+which draw different grasps; grasps.json's
 viewpoint gives the camera's distance from the object points, its elevation above the
 table, its roll and how far the object lies off its axis (a capture from a camera held turned or
 aimed past the object is sampled in the view of an upright camera aimed at the object and the
@@ -85,17 +91,20 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--repulsion",
         type=float,
-        help="weight of the repulsion between the K grasps in guidance (default 0: off)",
+        help="weight of the repulsion between the K grasps in guidance (default: the settings "
+        "file's; 0: off)",
     )
     parser.add_argument(
         "--best-of",
         type=int,
-        help="draw this many candidates per grasp, keep the best ones (default 1)",
+        help="draw this many candidates per grasp, keep the best ones (default: the settings "
+        "file's; 1: no choice)",
     )
     parser.add_argument(
         "--select",
         choices=("energy", "critic"),
-        help="how --best-of ranks: least energy (default) or the holding critic",
+        help="how --best-of ranks: least energy or the holding critic (default: the settings "
+        "file's)",
     )
     parser.add_argument(
         "--distinct",
@@ -104,7 +113,11 @@ def _parser() -> argparse.ArgumentParser:
         help="with --best-of: keep grasps that differ before near-copies of kept ones",
     )
     parser.add_argument("--seed", type=int, help="sampling seed (default 0)")
-    parser.add_argument("--config", help="YAML file of SampleConfig fields")
+    parser.add_argument(
+        "--config",
+        help="YAML file of SampleConfig fields (default: configs/sample/diverse.yaml for the "
+        "default model, the plain settings for any other checkpoint)",
+    )
     parser.add_argument("--overwrite", action="store_true", help="replace a non-empty --out")
     parser.add_argument("overrides", nargs="*", help="key=value overrides of SampleConfig")
     return parser
@@ -147,7 +160,27 @@ def _second_model() -> str:
     return f"--checkpoint {os.path.relpath(EDM_CHECKPOINT)} --config {os.path.relpath(settings)}"
 
 
-DIVERSE_SETTINGS = Path(__file__).resolve().parents[1] / "configs" / "sample" / "diverse.yaml"
+SETTINGS = Path(__file__).resolve().parents[1] / "configs" / "sample"
+# The default model's default settings (different grasps of one cloud) and the plain ones (one
+# draw per grasp, about half the time).
+DIVERSE_SETTINGS = SETTINGS / "diverse.yaml"
+SINGLE_SETTINGS = SETTINGS / "single.yaml"
+
+
+def _is_default_model(checkpoint: str | None) -> bool:
+    """Whether ``checkpoint`` (None: the default) is the shipped default model."""
+    from s2hgrasp.pretrained import SHIPPED_CHECKPOINT
+
+    return checkpoint is None or Path(checkpoint).resolve() == SHIPPED_CHECKPOINT.resolve()
+
+
+def _settings_file(config: str | None, checkpoint: str | None) -> str | None:
+    """The settings file sample.py loads: ``--config``, else for the default model its settings
+    for different grasps (:data:`DIVERSE_SETTINGS`), else none (the plain settings: other
+    checkpoints come with their own files, e.g. configs/sample/edm_head.yaml)."""
+    if config is not None:
+        return config
+    return str(DIVERSE_SETTINGS) if _is_default_model(checkpoint) else None
 
 
 def _copies_hint(
@@ -156,17 +189,19 @@ def _copies_hint(
     """The line that points a user of the default model to its settings for different grasps
     (unless ``chose_distinct``: distinct selection among repelled candidates was on) and to the
     second model when the K grasps of the cloud are near-copies (at most 2 distinct of 4 or
-    more): the default model draws one grasp per cloud. None otherwise, or when the user chose
-    a checkpoint."""
-    if checkpoint is not None or grasps < 4 or distinct > 2:
+    more): the default model draws one grasp per cloud unless asked for different ones. None
+    otherwise, or for any other checkpoint."""
+    if not _is_default_model(checkpoint) or grasps < 4 or distinct > 2:
         return None
     same_model = (
         ""
         if chose_distinct
-        else f"add --config {os.path.relpath(DIVERSE_SETTINGS)} (two to three times the time), or "
+        else f"sample with --config {os.path.relpath(DIVERSE_SETTINGS)} (its default "
+        "settings, two to three times the time), or "
     )
     return (
-        f"note: the default model draws one grasp per cloud; for different grasps {same_model}"
+        f"note: {distinct} distinct of {grasps} grasps: the default model draws one grasp per "
+        f"cloud unless asked for different ones; {same_model}"
         f"run the second model: {_second_model()} (8 to 20 times the time per grasp)"
     )
 
@@ -213,8 +248,8 @@ def _levelled_note(view: dict, stats) -> str:
 def _low_camera_hint(elevation_deg: float, checkpoint: str | None) -> str | None:
     """The line that points a user of the default model to the second one when the camera sat
     lower over the table than any the default model was trained on; None otherwise, or when
-    the user chose a checkpoint."""
-    if checkpoint is not None or not elevation_deg < DEFAULT_MODEL_LOWEST_CAMERA_DEG:
+    the user chose another checkpoint."""
+    if not _is_default_model(checkpoint) or not elevation_deg < DEFAULT_MODEL_LOWEST_CAMERA_DEG:
         return None
     return (
         f"note: the camera is {elevation_deg:.0f}° above the table, lower than the default "
@@ -231,7 +266,8 @@ def main(argv: list[str] | None = None) -> int:
     from s2hgrasp.capture.pipeline import SampleConfig, sample_capture
     from s2hgrasp.config import load_config
 
-    cfg = load_config(SampleConfig, args.config, args.overrides)
+    settings = _settings_file(args.config, args.checkpoint)
+    cfg = load_config(SampleConfig, settings, args.overrides)
     for name in ("num", "seed"):
         if getattr(args, name) is not None:
             setattr(cfg, name, getattr(args, name))
@@ -251,10 +287,17 @@ def main(argv: list[str] | None = None) -> int:
     guidance = cfg.sampling.guidance
     # the recipe of configs/sample/diverse.yaml (or the user's own of the same kind) is on
     spread = guidance.distinct and guidance.best_of > 1 and guidance.weights.repulsion > 0
-    if guidance.distinct and (guidance.best_of <= 1 or guidance.mode == "none"):
+    asked = args.distinct is not None or args.config is not None
+    if asked and guidance.distinct and (guidance.best_of <= 1 or guidance.mode == "none"):
         print(
             "note: distinct chooses among --best-of candidates of guided or refined sampling; "
             "here it changes nothing (e.g. --best-of 4, or --config configs/sample/diverse.yaml)"
+        )
+    if args.config is None and settings is not None:
+        print(
+            f"settings: {os.path.relpath(settings)} (the default model's: different grasps of "
+            f"one cloud; --config {os.path.relpath(SINGLE_SETTINGS)} draws one per grasp in "
+            "about half the time)"
         )
     done = sample_capture(
         input_path=args.input,

@@ -384,7 +384,8 @@ def test_a_camera_lower_than_the_default_models_points_to_the_second_model(scrip
         assert Path(path).is_file(), path
     assert script._low_camera_hint(27.0, None) is None  # the lowest training camera
     assert script._low_camera_hint(45.0, None) is None
-    assert script._low_camera_hint(15.0, "mine.pt") is None  # the user chose the model
+    assert script._low_camera_hint(15.0, "mine.pt") is None  # the user chose another model
+    assert script._low_camera_hint(15.0, str(SHIPPED_CHECKPOINT)) is not None
     assert script._low_camera_hint(float("nan"), None) is None
 
 
@@ -425,7 +426,8 @@ def test_near_copies_of_the_default_model_point_to_the_second_model(script):
     assert script._copies_hint(2, 4, None) is not None
     assert script._copies_hint(3, 8, None) is None  # different enough
     assert script._copies_hint(1, 3, None) is None  # too few grasps to say
-    assert script._copies_hint(1, 8, "mine.pt") is None  # the user chose the model
+    assert script._copies_hint(1, 8, "mine.pt") is None  # the user chose another model
+    assert script._copies_hint(1, 8, str(SHIPPED_CHECKPOINT)) is not None  # named, the same
     # the diverse settings were already on: only the second model is named
     again = script._copies_hint(1, 8, None, chose_distinct=True)
     assert "diverse.yaml" not in again and "--checkpoint" in again
@@ -498,27 +500,24 @@ def test_a_capture_from_a_camera_held_in_portrait_gets_the_upright_captures_gras
     not (SHIPPED_CHECKPOINT.is_file() and HOLDING_CRITIC.is_file()),
     reason="needs the shipped model and holding critic",
 )
-def test_the_diverse_settings_give_the_example_different_grasps(tmp_path):
-    """The shipped model draws one grasp of the example eight times; with
-    configs/sample/diverse.yaml its eight grasps are distinct (2 cm / 30°), each still on the
-    object (within the selection's touch distance of an observed point)."""
-    from s2hgrasp.capture.pipeline import load_sampling_model
-    from s2hgrasp.config import load_config
-
-    model = load_sampling_model(SHIPPED_CHECKPOINT)
-    diverse = REPO / "configs" / "sample" / "diverse.yaml"
+def test_the_default_settings_give_the_example_different_grasps(tmp_path, script, capsys):
+    """sample.py with no --config: the shipped model's eight grasps of the example are
+    distinct (2 cm / 30°), each still on the object (within the selection's touch distance of
+    an observed point); with configs/sample/single.yaml it draws one grasp eight times."""
     runs = {}
-    for name, path in (("default", None), ("diverse", diverse)):
-        cfg = load_config(SampleConfig, path, ("num=8", "render_png=false"))
-        done = sample_capture(input_path=EXAMPLE, out_dir=tmp_path / name, model=model, config=cfg)
-        runs[name] = done
-    one = runs["default"].record["per_cloud_diversity"]
-    many = runs["diverse"].record["per_cloud_diversity"]
+    for name, extra in (("default", []), ("single", ["--config", str(script.SINGLE_SETTINGS)])):
+        out = tmp_path / name
+        argv = ["--input", str(EXAMPLE), "--out", str(out), *extra, "render_png=false"]
+        assert script.main(argv) == 0
+        runs[name] = (json.loads((out / "grasps.json").read_text()), capsys.readouterr().out)
+    (many, printed), (one, printed_single) = runs["default"], runs["single"]
+    said = [line for line in printed.splitlines() if line.startswith("settings: ")]
+    assert len(said) == 1 and "diverse.yaml" in said[0], printed
+    assert not any(line.startswith("settings: ") for line in printed_single.splitlines())
+    assert "grasps: the default model draws one grasp per cloud" in printed_single
+    one, many = one["per_cloud_diversity"], runs["default"][0]["per_cloud_diversity"]
     assert one["distinct"] <= 2, one
     assert many["distinct"] >= 6 and many["wrist_spread"] > 2 * one["wrist_spread"], many
-    from scipy.spatial import cKDTree
-
-    done = runs["diverse"]
-    tree = cKDTree(done.scene.object_cloud.astype(np.float64))
-    gaps = [tree.query(v.astype(np.float64))[0].min() for v in done.grasps.vertices]
-    assert max(gaps) <= 0.005, gaps
+    # each hand's nearest vertex to the observed object points (grasps.json's own record)
+    gaps = [g["min_distance_to_object"] for g in runs["default"][0]["grasps"]]
+    assert len(gaps) == 8 and max(gaps) <= 0.005, gaps

@@ -37,10 +37,59 @@ def test_knobs_reach_the_sampling_config(script, tmp_path, monkeypatch):
     cfg = seen["config"].sampling
     assert cfg.eta == 0.7 and cfg.guidance.weights.repulsion == 2.5
     assert cfg.guidance.mode == "guided" and cfg.guidance.best_of == 3
-    assert cfg.guidance.distinct is False
+    assert cfg.guidance.distinct is True  # the default model's settings file
+    single = [*argv, "--config", str(script.SINGLE_SETTINGS)]
     with pytest.raises(SystemExit):
-        script.main([*argv, "--distinct"])
+        script.main(single)
+    assert seen["config"].sampling.guidance.distinct is False
+    assert seen["config"].sampling.guidance.best_of == 3  # the flag beats the file
+    with pytest.raises(SystemExit):
+        script.main([*single, "--distinct"])
     assert seen["config"].sampling.guidance.distinct is True
+
+
+def test_the_default_model_samples_with_its_settings_for_different_grasps(
+    script, tmp_path, monkeypatch, capsys
+):
+    """With no --config the default model (named or not) loads configs/sample/diverse.yaml and
+    says so; any other checkpoint starts from the plain settings; --config always wins."""
+    import s2hgrasp.capture.pipeline as pipeline
+    from s2hgrasp.capture.pipeline import SampleConfig
+    from s2hgrasp.config import load_config
+    from s2hgrasp.pretrained import SHIPPED_CHECKPOINT
+
+    diverse, single = str(script.DIVERSE_SETTINGS), str(script.SINGLE_SETTINGS)
+    assert script._settings_file(None, None) == diverse
+    assert script._settings_file(None, str(SHIPPED_CHECKPOINT)) == diverse
+    assert script._settings_file(None, str(tmp_path / "mine.pt")) is None
+    assert script._settings_file(single, None) == single
+    assert script._settings_file("edm.yaml", str(tmp_path / "mine.pt")) == "edm.yaml"
+
+    seen = {}
+
+    def fake(**kw):
+        seen.update(kw)
+        raise SystemExit(0)
+
+    monkeypatch.setattr(pipeline, "sample_capture", fake)
+    base = ["--input", str(EXAMPLE), "--out", str(tmp_path / "o")]
+    with pytest.raises(SystemExit):
+        script.main(base)
+    assert seen["config"] == load_config(SampleConfig, diverse)
+    assert "settings: " in capsys.readouterr().out
+    with pytest.raises(SystemExit):
+        script.main([*base, "--config", single])
+    assert seen["config"] == SampleConfig()
+    assert "settings: " not in capsys.readouterr().out
+
+
+def test_the_single_draw_settings_are_the_library_defaults():
+    """configs/sample/single.yaml, the way back from the default model's settings, holds
+    exactly the library's defaults (what eval.py's @refined runs)."""
+    from s2hgrasp.capture.pipeline import SampleConfig
+    from s2hgrasp.config import load_config
+
+    assert load_config(SampleConfig, REPO / "configs" / "sample" / "single.yaml") == SampleConfig()
 
 
 def test_distinct_without_candidates_to_choose_from_says_so(script, tmp_path, monkeypatch, capsys):
@@ -51,11 +100,17 @@ def test_distinct_without_candidates_to_choose_from_says_so(script, tmp_path, mo
 
     monkeypatch.setattr(pipeline, "sample_capture", fake)
     base = ["--input", str(EXAMPLE), "--out", str(tmp_path / "o"), "--distinct"]
-    for extra, noted in (([], True), (["--best-of", "3"], False),
-                         (["--best-of", "3", "--guidance", "none"], True)):  # fmt: skip
+    single = ["--config", str(script.SINGLE_SETTINGS)]
+    for extra, noted in (([*single], True), ([*single, "--best-of", "3"], False),
+                         ([*single, "--best-of", "3", "--guidance", "none"], True),
+                         ([], False), (["--best-of", "1"], True)):  # fmt: skip
         with pytest.raises(SystemExit):
             script.main([*base, *extra])
         assert ("changes nothing" in capsys.readouterr().out) is noted, extra
+    # the default settings' own distinct, with guidance off: nothing asked, nothing said
+    with pytest.raises(SystemExit):
+        script.main([*base[:-1], "--guidance", "none"])
+    assert "changes nothing" not in capsys.readouterr().out
 
 
 def test_the_diverse_settings_keep_the_default_energy_but_repulsion(script, tmp_path, monkeypatch):
@@ -114,7 +169,8 @@ def test_shipped_sample_settings_load_and_validate(path):
     cfg = load_config(SampleConfig, path)
     cfg.sampling.validate()
     defaults = SampleConfig()
-    assert cfg != defaults  # a settings file that changes nothing is a mistake
+    if path.name != "single.yaml":  # the library's defaults, spelled out (test above)
+        assert cfg != defaults  # a settings file that changes nothing is a mistake
     # a partial weights section keeps guidance's other tuned weights
     w, d = cfg.sampling.guidance.weights, defaults.sampling.guidance.weights
     assert w.table == d.table and w.self_penetration == d.self_penetration
