@@ -30,7 +30,11 @@ grasp (the library's defaults, about half the time). Any other checkpoint starts
 library's defaults. The flags above change single fields of whichever settings are loaded.
 
 FILE: a cloud (.ply, .pcd, .xyz, .npy, .npz) in camera-frame metres (OpenCV axes), or a depth
-image (16-bit .png in mm, .npy in m) with --intrinsics. ``key=value`` overrides reach every
+image (16-bit .png in mm, .npy in m) with --intrinsics. A cloud in OpenGL camera axes takes
+--axes opengl; a cloud in a world frame (a robot's base) takes --extrinsic, the camera's
+world -> camera transform: it is sampled in the camera's frame and every file (meshes, JSON,
+cloud, viewer) is written in the input's frame, grasps.json's camera_to_input giving the
+transform (the picture and the viewpoint describe the camera). ``key=value`` overrides reach every
 field of ``s2hgrasp.capture.pipeline.SampleConfig`` (e.g. ``preprocess.cluster_eps=0.015``).
 DIR receives grasp_NNN.obj, grasps.json, cloud.npz, scene.png and viewer.html, all at once at
 the end, and a .s2hgrasp-sample marker. scene.png shows the object points, the table and every
@@ -77,6 +81,17 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--num", type=int, help="grasps to sample (default 8)")
     parser.add_argument("--intrinsics", help="fx,fy,cx,cy in pixels, or a JSON file")
     parser.add_argument("--units", choices=("m", "mm"), help="unit of the input (default m)")
+    parser.add_argument(
+        "--axes",
+        choices=("opencv", "opengl"),
+        help="camera axes of the cloud (or of the camera --extrinsic maps to): opencv (x right, "
+        "y down, z forward; the default) or opengl (x right, y up, looking along -z)",
+    )
+    parser.add_argument(
+        "--extrinsic",
+        help="the cloud is in a world frame: the camera's extrinsic (world -> camera, 4x4) as a "
+        "JSON / .npy / text file or 16 comma-separated numbers, translation in the cloud's units",
+    )
     parser.add_argument(
         "--guidance",
         choices=("none", "guided", "refined"),
@@ -134,6 +149,8 @@ def _check_args(args: argparse.Namespace) -> None:
         check_input_file(args.intrinsics, what="--intrinsics")
     if args.config is not None:
         check_config_file(args.config)
+    if args.extrinsic is not None and "," not in args.extrinsic:
+        check_input_file(args.extrinsic, what="--extrinsic")
     for name in ("num", "steps", "best_of"):
         value = getattr(args, name)
         if value is not None and value < 1:
@@ -307,12 +324,20 @@ def main(argv: list[str] | None = None) -> int:
         intrinsics=args.intrinsics,
         config=cfg,
         overwrite=args.overwrite,
+        extrinsic=args.extrinsic,
+        axes=args.axes or "opencv",
     )
     s = done.scene.stats
     print(
         f"object {s.object_points} points, table {s.table_points_near_object} points "
         f"-> {len(done.scene.points)}; {len(done.grasps.hand)} grasps in {done.out_dir}"
     )
+    if done.record["camera_to_input"] is not None:
+        given = " and ".join(
+            x for x in ("--extrinsic" if args.extrinsic else "", "--axes opengl"
+                        if args.axes == "opengl" else "") if x
+        )  # fmt: skip
+        print(f"frame: sampled in the camera's frame, written in the input's ({given})")
     view = done.record["viewpoint"]
     print(
         f"camera: {view['distance_m']:.2f} m from the object points, "

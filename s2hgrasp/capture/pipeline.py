@@ -39,7 +39,7 @@ from torch import nn
 from s2hgrasp.capture.errors import InputError
 from s2hgrasp.capture.io import Capture, Units, read_capture
 from s2hgrasp.capture.preprocess import PreparedScene, PreprocessConfig, prepare_scene
-from s2hgrasp.config import config_to_dict
+from s2hgrasp.config import check_one_of, config_to_dict
 from s2hgrasp.hand.params import BETAS, GLOBAL_ORIENT, HAND_POSE, TRANSL
 from s2hgrasp.inference import GraspResult, generate_grasps
 from s2hgrasp.sampling import SamplingConfig, generator_refusal
@@ -210,10 +210,28 @@ def _refinement(grasps: GraspResult, k: int) -> dict[str, Any] | None:
     return out
 
 
-def _write_obj(path: Path, vertices: np.ndarray, faces: np.ndarray) -> None:
+CAMERA_FRAME = "camera (OpenCV: x right, y down, z forward), metres, radians"
+INPUT_FRAME = (
+    "the input's own (camera_to_input maps the OpenCV camera frame the grasps were sampled in "
+    "to it), metres, radians"
+)
+
+
+@dataclasses.dataclass(frozen=True)
+class InputFrame:
+    """The files' frame when the input was not in the OpenCV camera frame
+    (``s2hgrasp.capture.frames``): ``to_input`` (4 × 4, camera -> input) and the scene and
+    grasps moved into it."""
+
+    to_input: np.ndarray
+    scene: PreparedScene
+    grasps: GraspResult
+
+
+def _write_obj(path: Path, vertices: np.ndarray, faces: np.ndarray, *, frame: str) -> None:
     lines = [f"v {x:.6f} {y:.6f} {z:.6f}" for x, y, z in vertices]
     lines += [f"f {a} {b} {c}" for a, b, c in np.asarray(faces) + 1]
-    path.write_text("# s2hgrasp hand, camera frame (OpenCV), metres\n" + "\n".join(lines) + "\n")
+    path.write_text(f"# s2hgrasp hand, {frame}\n" + "\n".join(lines) + "\n")
 
 
 def _render_png(path: Path, *, scene: PreparedScene, grasps: GraspResult) -> None:
@@ -272,12 +290,22 @@ def write_outputs(
     grasps: GraspResult,
     header: dict[str, Any],
     render_png: bool = True,
+    input_frame: InputFrame | None = None,
 ) -> dict[str, Any]:
-    """Write every output file into ``folder`` (an empty, private folder); returns the JSON."""
+    """Write every output file into ``folder`` (an empty, private folder); returns the JSON.
+
+    ``scene`` and ``grasps`` are in the camera frame; with ``input_frame`` the meshes, the cloud,
+    the planes, the 61-vectors and the viewer are written in the input's frame instead (the
+    viewpoint and the picture, which describe the camera, stay in its frame).
+    """
     from s2hgrasp.viz.html_viewer import ViewerMesh, ViewerPoints, write_viewer
 
+    camera_scene, camera_grasps = scene, grasps
+    frame = CAMERA_FRAME
+    if input_frame is not None:
+        scene, grasps, frame = input_frame.scene, input_frame.grasps, INPUT_FRAME
     for k, verts in enumerate(grasps.vertices):
-        _write_obj(folder / f"grasp_{k:03d}.obj", verts, grasps.faces)
+        _write_obj(folder / f"grasp_{k:03d}.obj", verts, grasps.faces, frame=frame)
     np.savez_compressed(
         folder / "cloud.npz",
         points=scene.points,
@@ -286,7 +314,8 @@ def write_outputs(
     )
     record = {
         **header,
-        "frame": "camera (OpenCV: x right, y down, z forward), metres, radians",
+        "frame": frame,
+        "camera_to_input": None if input_frame is None else input_frame.to_input.tolist(),
         "hand_vector": "61 = betas (10) | hand_pose (45, axis-angle, MANO joint order) | "
         "global_orient (3, about the wrist) | transl (3); vertices = LBS(betas, pose) + transl",
         "table_plane": scene.table_plane.tolist(),
@@ -294,7 +323,7 @@ def write_outputs(
         "table_plane_predicted": None if grasps.table_plane is None
         else grasps.table_plane.tolist(),
         "object_centroid": scene.object_cloud.mean(axis=0).astype(float).tolist(),
-        "viewpoint": _viewpoint_block(scene),
+        "viewpoint": _viewpoint_block(camera_scene),
         "preprocess_counts": dataclasses.asdict(scene.stats),
         "sampling": {"num": len(grasps.hand), "sampler": grasps.sampling.sampler,
                      "steps": grasps.steps, "eta": grasps.eta, "seed": grasps.seed,
@@ -305,7 +334,7 @@ def write_outputs(
     }  # fmt: skip
     (folder / "grasps.json").write_text(json.dumps(record, indent=2) + "\n")
     if render_png:
-        _render_png(folder / "scene.png", scene=scene, grasps=grasps)
+        _render_png(folder / "scene.png", scene=camera_scene, grasps=camera_grasps)
     write_viewer(
         folder / "viewer.html",
         title=f"s2hgrasp: {header.get('input', {}).get('path', 'scene')}",
@@ -368,17 +397,39 @@ def sample_capture(
     intrinsics: str | Path | None = None,
     config: SampleConfig | None = None,
     overwrite: bool = False,
+    extrinsic: str | Path | np.ndarray | None = None,
+    axes: str = "opencv",
 ) -> SampleOutputs:
     """Read, prepare, sample and write (see the module docstring); ``model`` or ``checkpoint``.
 
-    Raises ``InputError`` for bad input, with nothing written.
+    A cloud in a world frame comes with its camera's ``extrinsic`` (world -> camera, 4 × 4, a
+    file, 16 comma-separated numbers or an array; translation in the cloud's units), a cloud
+    in OpenGL camera axes with ``axes="opengl"`` (``s2hgrasp.capture.frames``): it is sampled
+    in the OpenCV camera frame and every file is written in the input's frame again (the
+    returned ``scene`` and ``grasps`` too). Raises ``InputError`` for bad input, with nothing
+    written.
     """
     config = SampleConfig() if config is None else config
     out_dir = Path(out_dir)
     if config.num < 1:
         raise InputError(f"--num must be at least 1, got {config.num}")
     _check_out_dir(out_dir, overwrite=overwrite)
+    from s2hgrasp.capture import frames
+
+    check_one_of("axes", axes, frames.AXES)
     capture: Capture = read_capture(input_path, units=units, intrinsics=intrinsics)
+    to_camera = None
+    if extrinsic is not None or axes != "opencv":
+        if capture.kind == "depth":
+            raise InputError(
+                "--extrinsic and --axes are for point clouds: a depth image is in its camera's "
+                "own frame (OpenCV axes)"
+            )
+        E = None
+        if extrinsic is not None:
+            E = frames.parse_extrinsic(extrinsic, scale=0.001 if capture.units == "mm" else 1.0)
+        to_camera = frames.camera_from_input(extrinsic=E, axes=axes)
+        capture = dataclasses.replace(capture, points=frames.move_points(capture.points, to_camera))
     scene = prepare_scene(capture.points, units=capture.units, config=config.preprocess)
     if model is None:
         if checkpoint is None:
@@ -408,15 +459,30 @@ def sample_capture(
             "intrinsics": None
             if capture.intrinsics is None
             else dataclasses.asdict(capture.intrinsics),
+            "axes": axes,
+            "camera_from_input": None if to_camera is None else to_camera.tolist(),
         },
         "checkpoint": None if checkpoint is None else str(checkpoint),
         "hand_model": getattr(getattr(model, "cfg", None), "hand_model", None),
         "config": config_to_dict(config),
     }
+    input_frame = None
+    if to_camera is not None:
+        to_input = frames.invert_rigid(to_camera)
+        input_frame = InputFrame(
+            to_input=to_input,
+            scene=frames.move_scene(scene, to_input),
+            grasps=frames.move_grasps(grasps, to_input, hand=model.hand),
+        )
     tmp = _staging_dir(out_dir)
     try:
         record = write_outputs(
-            tmp, scene=scene, grasps=grasps, header=header, render_png=config.render_png
+            tmp,
+            scene=scene,
+            grasps=grasps,
+            header=header,
+            render_png=config.render_png,
+            input_frame=input_frame,
         )
         _publish(tmp, out_dir)
     except BaseException:
@@ -430,7 +496,7 @@ def sample_capture(
         cloud=out_dir / "cloud.npz",
         png=out_dir / "scene.png" if config.render_png else None,
         html=out_dir / "viewer.html",
-        scene=scene,
-        grasps=grasps,
+        scene=scene if input_frame is None else input_frame.scene,
+        grasps=grasps if input_frame is None else input_frame.grasps,
         record=record,
     )

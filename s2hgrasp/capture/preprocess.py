@@ -339,7 +339,9 @@ def fit_table_plane(
     if plane[3] < config.min_camera_height:
         raise InputError(
             f"no table plane found: the best plane passes {plane[3] * 100:.1f} cm from the "
-            f"camera (a table lies at least {config.min_camera_height * 100:.0f} cm below it)"
+            f"camera (a table lies at least {config.min_camera_height * 100:.0f} cm below it); "
+            "a cloud in a world frame with the table through its origin? pass the camera's "
+            "--extrinsic (world -> camera)"
         )
     return plane, inliers
 
@@ -562,11 +564,18 @@ def prepare_scene(
     check_units(points, units=units, config=config)
     dist = np.linalg.norm(points, axis=1)
     keep = (points[:, 2] > 0) & (dist >= config.min_distance) & (dist <= config.max_distance)
+    behind = float((points[:, 2] < 0).mean())
     points = points[keep]
     if len(points) == 0:
+        hint = ""
+        if behind > 0.5:  # a camera looking along -z: OpenGL axes
+            hint = (
+                f"; {100 * behind:.0f}% of the points have z < 0: in OpenGL camera axes "
+                "(y up, looking along -z)? pass --axes opengl"
+            )
         raise InputError(
             f"no point lies in front of the camera between {config.min_distance} m and "
-            f"{config.max_distance} m ({n_finite} finite points)"
+            f"{config.max_distance} m ({n_finite} finite points){hint}"
         )
     plane, inliers = fit_table_plane(points, config=config)
     heights = plane_distance(points, plane)
