@@ -25,7 +25,9 @@ normal, as ``scripts/eval.py``), and the spread of each scene's grasps
 (``s2hgrasp.metrics.cloud_diversity``: wrist spread in cm, mean pairwise rotation in degrees,
 distinct grasps among the ``--num``). ``key=value`` overrides reach ``SamplingConfig``
 (``guidance.scale=0.03``), on top of the ``sampling`` section of a ``scripts/sample.py``
-settings file given by ``--config`` (e.g. ``configs/sample/edm_head.yaml``); use them to tune
+settings file given by ``--config`` (e.g. ``configs/sample/edm_head.yaml``; without it the
+library's defaults, one draw per grasp, not ``scripts/sample.py``'s own settings for the default
+model: ``--config configs/sample/diverse.yaml`` scores those); use them to tune
 guidance on these scenes, never on a benchmark test split. ``--true-surface`` is a diagnostic:
 guidance's completion is replaced by ``--true-surface-points`` (1024) points on the true mesh,
 so the rows say how far a perfect completion would take guidance (an upper bound no user has;

@@ -67,7 +67,10 @@ class SampleConfig:
     num: grasps K; sampling: the solver, its steps / η (None: the checkpoint's defaults) and the
     physics guidance (``sampling.guidance.mode``: "refined" by default, the best of the modes
     on the shipped example); seed: the sampling seed (the preprocessing has its own,
-    ``preprocess.seed``).
+    ``preprocess.seed``). These are the library's defaults, one draw per grasp
+    (``configs/sample/single.yaml``); ``scripts/sample.py`` loads the default model's settings
+    for different grasps (``configs/sample/diverse.yaml``) over them unless ``--config`` names
+    another file.
     """
 
     num: int = 8
