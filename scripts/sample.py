@@ -90,7 +90,8 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--extrinsic",
         help="the cloud is in a world frame: the camera's extrinsic (world -> camera, 4x4) as a "
-        "JSON / .npy / text file or 16 comma-separated numbers, translation in the cloud's units",
+        "JSON / .npy / text file or 16 comma-separated numbers, translation in the cloud's units "
+        "(metres for a depth image)",
     )
     parser.add_argument(
         "--guidance",

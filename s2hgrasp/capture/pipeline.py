@@ -409,8 +409,9 @@ def sample_capture(
     file, 16 comma-separated numbers or an array; translation in the cloud's units), a cloud
     in OpenGL camera axes with ``axes="opengl"`` (``s2hgrasp.capture.frames``): it is sampled
     in the OpenCV camera frame and every file is written in the input's frame again (the
-    returned ``scene`` and ``grasps`` too). Raises ``InputError`` for bad input, with nothing
-    written.
+    returned ``scene`` and ``grasps`` too). A depth image with an ``extrinsic`` is read in its
+    camera's frame, as always, and written in the world frame the extrinsic names (its
+    translation in metres). Raises ``InputError`` for bad input, with nothing written.
     """
     config = SampleConfig() if config is None else config
     out_dir = Path(out_dir)
@@ -423,16 +424,20 @@ def sample_capture(
     capture: Capture = read_capture(input_path, units=units, intrinsics=intrinsics)
     to_camera = None
     if extrinsic is not None or axes != "opencv":
-        if capture.kind == "depth":
+        if capture.kind == "depth" and axes != "opencv":
             raise InputError(
-                "--extrinsic and --axes are for point clouds: a depth image is in its camera's "
-                "own frame (OpenCV axes)"
+                "--axes is for point clouds: a depth image's points are in its camera's own "
+                "frame (OpenCV axes, from --intrinsics)"
             )
         E = None
         if extrinsic is not None:
-            E = frames.parse_extrinsic(extrinsic, scale=0.001 if capture.units == "mm" else 1.0)
+            # in the cloud's units; a depth image's (whose pixels may be mm) in metres
+            mm = capture.kind == "cloud" and capture.units == "mm"
+            E = frames.parse_extrinsic(extrinsic, scale=0.001 if mm else 1.0)
         to_camera = frames.camera_from_input(extrinsic=E, axes=axes)
-        capture = dataclasses.replace(capture, points=frames.move_points(capture.points, to_camera))
+        if capture.kind == "cloud":  # a depth image's points are the camera's already
+            moved = frames.move_points(capture.points, to_camera)
+            capture = dataclasses.replace(capture, points=moved)
     scene = prepare_scene(capture.points, units=capture.units, config=config.preprocess)
     if model is None:
         if checkpoint is None:

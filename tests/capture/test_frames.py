@@ -260,6 +260,49 @@ def test_a_world_frame_cloud_with_its_extrinsic_gets_grasps_in_the_world(tmp_pat
     assert obj["points"][obj["labels"] == 1][:, 2].min() > -0.01  # the duck stands on z = 0
 
 
+def test_a_depth_image_with_an_extrinsic_is_sampled_as_read_and_written_in_the_world(
+    tmp_path, model
+):
+    """A depth image's points are its camera's whatever the extrinsic: the grasps are those of
+    the image alone, and the files hold them moved by the extrinsic's inverse."""
+    depth = REPO / "data" / "examples" / "duck_on_table_depth.png"
+    intr = REPO / "data" / "examples" / "duck_on_table_intrinsics.json"
+    E = _rigid(7)
+    camera = sample_capture(
+        input_path=depth, intrinsics=intr, out_dir=tmp_path / "cam", model=model, config=_config()
+    )
+    world = sample_capture(
+        input_path=depth, intrinsics=intr, out_dir=tmp_path / "world", model=model,
+        config=_config(), extrinsic=E,
+    )  # fmt: skip
+    back = frames.invert_rigid(E)
+    moved = np.stack([frames.move_points(v, back) for v in _meshes(tmp_path / "cam", 3)])
+    np.testing.assert_allclose(_meshes(tmp_path / "world", 3), moved, atol=1e-5)
+    np.testing.assert_allclose(np.array(world.record["camera_to_input"]), back, atol=1e-12)
+    assert world.record["viewpoint"] == camera.record["viewpoint"]
+
+
+def test_a_millimetre_cloud_takes_its_extrinsic_in_millimetres(tmp_path, model):
+    E = _rigid(8)
+    world = frames.move_points(_example(), frames.invert_rigid(E))
+    np.save(tmp_path / "m.npy", world)
+    np.save(tmp_path / "mm.npy", world * np.float32(1000.0))
+    E_mm = E.copy()
+    E_mm[:3, 3] *= 1000.0
+    runs = {}
+    for name, units, matrix in (("m", None, E), ("mm", "mm", E_mm)):
+        runs[name] = sample_capture(
+            input_path=tmp_path / f"{name}.npy", out_dir=tmp_path / name, model=model,
+            config=_config(), units=units, extrinsic=matrix,
+        ).record  # fmt: skip
+    for r in runs.values():
+        np.testing.assert_allclose(
+            np.array(r["camera_to_input"]), frames.invert_rigid(E), atol=1e-9
+        )
+    # the same scene either way: its table in world metres
+    np.testing.assert_allclose(runs["mm"]["table_plane"], runs["m"]["table_plane"], atol=1e-4)
+
+
 def test_frames_are_refused_for_depth_images_and_bad_axes(tmp_path, model):
     depth = REPO / "data" / "examples" / "duck_on_table_depth.png"
     intr = REPO / "data" / "examples" / "duck_on_table_intrinsics.json"
