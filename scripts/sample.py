@@ -202,21 +202,30 @@ def _settings_file(config: str | None, checkpoint: str | None) -> str | None:
 
 
 def _copies_hint(
-    distinct: int, grasps: int, checkpoint: str | None, *, chose_distinct: bool = False
+    distinct: int,
+    grasps: int,
+    checkpoint: str | None,
+    *,
+    chose_distinct: bool = False,
+    guided: bool = True,
 ) -> str | None:
     """The line that points a user of the default model to its settings for different grasps
     (unless ``chose_distinct``: distinct selection among repelled candidates was on) and to the
     second model when the K grasps of the cloud are near-copies (at most 2 distinct of 4 or
     more): the default model draws one grasp per cloud unless asked for different ones. None
-    otherwise, or for any other checkpoint."""
+    otherwise, or for any other checkpoint. ``guided``: False when guidance was off, which
+    the spreading and the choice need."""
     if not _is_default_model(checkpoint) or grasps < 4 or distinct > 2:
         return None
-    same_model = (
-        ""
-        if chose_distinct
-        else f"sample with --config {os.path.relpath(DIVERSE_SETTINGS)} (its default "
-        "settings, two to three times the time), or "
-    )
+    if not guided:
+        same_model = "its settings spread them only with guidance (leave out --guidance none), or "
+    elif chose_distinct:
+        same_model = ""
+    else:
+        same_model = (
+            f"sample with --config {os.path.relpath(DIVERSE_SETTINGS)} (its default settings, "
+            "two to three times the time), or "
+        )
     return (
         f"note: {distinct} distinct of {grasps} grasps: the default model draws one grasp per "
         f"cloud unless asked for different ones; {same_model}"
@@ -367,7 +376,13 @@ def main(argv: list[str] | None = None) -> int:
             f"(2 cm / 30°), wrist spread {100 * div['wrist_spread']:.1f} cm, mean pairwise "
             f"rotation {math.degrees(div['mean_pairwise_rotation']):.0f}°"
         )
-        hint = _copies_hint(div["distinct"], div["grasps"], args.checkpoint, chose_distinct=spread)
+        hint = _copies_hint(
+            div["distinct"],
+            div["grasps"],
+            args.checkpoint,
+            chose_distinct=spread,
+            guided=guidance.mode != "none",
+        )
         if hint is not None:
             print(hint)
     if done.png is not None:

@@ -431,6 +431,9 @@ def test_near_copies_of_the_default_model_point_to_the_second_model(script):
     # the diverse settings were already on: only the second model is named
     again = script._copies_hint(1, 8, None, chose_distinct=True)
     assert "diverse.yaml" not in again and "--checkpoint" in again
+    # guidance was off: the settings cannot spread the grasps without it, and the note says so
+    off = script._copies_hint(1, 8, None, chose_distinct=True, guided=False)
+    assert "leave out --guidance none" in off and "--checkpoint" in off
 
 
 @pytest.mark.skipif(
