@@ -26,7 +26,7 @@ Settings: without --config, the default model (named by --checkpoint or not) sam
 settings file configs/sample/diverse.yaml, which it prints (its draws alone are near-copies of
 one grasp; the file draws 4 × K candidates with a weak repulsion and settling, and keeps K
 distinct ones chosen by the critic); ``--config configs/sample/single.yaml`` gives one draw per
-grasp (the library's defaults, about half the time). Any other checkpoint starts from the
+grasp (the library's defaults, about half the sampling time). Any other checkpoint starts from the
 library's defaults. The flags above change single fields of whichever settings are loaded.
 
 FILE: a cloud (.ply, .pcd, .xyz, .npy, .npz) in camera-frame metres (OpenCV axes), or a depth
@@ -180,7 +180,7 @@ def _second_model() -> str:
 
 SETTINGS = Path(__file__).resolve().parents[1] / "configs" / "sample"
 # The default model's default settings (different grasps of one cloud) and the plain ones (one
-# draw per grasp, about half the time).
+# draw per grasp, about half the sampling time).
 DIVERSE_SETTINGS = SETTINGS / "diverse.yaml"
 SINGLE_SETTINGS = SETTINGS / "single.yaml"
 
@@ -324,7 +324,7 @@ def main(argv: list[str] | None = None) -> int:
         print(
             f"settings: {os.path.relpath(settings)} (the default model's: different grasps of "
             f"one cloud; --config {os.path.relpath(SINGLE_SETTINGS)} draws one per grasp in "
-            "about half the time)"
+            "about half the sampling time)"
         )
     done = sample_capture(
         input_path=args.input,
