@@ -343,10 +343,11 @@ def main(argv: list[str] | None = None) -> int:
         f"-> {len(done.scene.points)}; {len(done.grasps.hand)} grasps in {done.out_dir}"
     )
     if done.record["camera_to_input"] is not None:
-        given = " and ".join(
-            x for x in ("--extrinsic" if args.extrinsic else "", "--axes opengl"
-                        if args.axes == "opengl" else "") if x
-        )  # fmt: skip
+        flags = (
+            ("--extrinsic", args.extrinsic is not None),
+            ("--axes opengl", args.axes == "opengl"),
+        )
+        given = " and ".join(flag for flag, on in flags if on)
         print(f"frame: sampled in the camera's frame, written in the input's ({given})")
     view = done.record["viewpoint"]
     print(

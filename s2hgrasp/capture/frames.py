@@ -38,6 +38,7 @@ __all__ = [
     "move_points",
     "move_scene",
     "parse_extrinsic",
+    "rotate_points",
 ]
 
 AXES: tuple[str, ...] = ("opencv", "opengl")
@@ -117,26 +118,31 @@ def camera_from_input(*, extrinsic: np.ndarray | None = None, axes: str = "openc
     return GL_TO_CV @ T if axes == "opengl" else T.copy()
 
 
+def rotate_points(points: np.ndarray, rotation: np.ndarray) -> np.ndarray:
+    """(P, 3) float64 ``rotation @ p`` for every row, elementwise: a BLAS product can differ in
+    the last bit from run to run, and the same capture must give the same grasps."""
+    p = np.asarray(points, dtype=np.float64)
+    return (p[:, None, :] * np.asarray(rotation, dtype=np.float64)[None]).sum(axis=2)
+
+
 def invert_rigid(T: np.ndarray) -> np.ndarray:
     """The inverse of a 4 × 4 rigid transform: (Rᵀ, −Rᵀt)."""
     R, t = T[:3, :3], T[:3, 3]
     out = np.eye(4)
     out[:3, :3] = R.T
-    out[:3, 3] = -(R.T * t[None, :]).sum(axis=1)
+    out[:3, 3] = -rotate_points(t[None], R.T)[0]
     return out
 
 
 def move_points(points: np.ndarray, T: np.ndarray) -> np.ndarray:
     """(N, 3) points -> R x + t, float32 (NaN rows stay NaN), elementwise in float64."""
-    p = np.asarray(points, dtype=np.float64)
-    moved = (p[:, None, :] * T[None, :3, :3]).sum(axis=2) + T[:3, 3]
-    return moved.astype(np.float32)
+    return (rotate_points(points, T[:3, :3]) + T[:3, 3]).astype(np.float32)
 
 
 def move_plane(plane: np.ndarray, T: np.ndarray) -> np.ndarray:
     """A (4,) plane n·x + d = 0 -> the same plane after x -> R x + t: (R n, d − (R n)·t)."""
     p = np.asarray(plane, dtype=np.float64)
-    n = (T[:3, :3] * p[None, :3]).sum(axis=1)
+    n = rotate_points(p[None, :3], T[:3, :3])[0]
     return np.concatenate([n, [p[3] - float((n * T[:3, 3]).sum())]]).astype(np.asarray(plane).dtype)
 
 

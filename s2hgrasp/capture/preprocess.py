@@ -85,6 +85,7 @@ import dataclasses
 import numpy as np
 
 from s2hgrasp.capture.errors import InputError
+from s2hgrasp.capture.frames import rotate_points
 from s2hgrasp.config import check_one_of
 from s2hgrasp.scenes.cameras import LEVEL_VIEW_MODES, level_view, rotation_angle_deg
 
@@ -438,13 +439,6 @@ def smooth_points(points: np.ndarray, *, config: PreprocessConfig) -> np.ndarray
     return (p + shift).astype(np.asarray(points).dtype)
 
 
-def _rotate(points: np.ndarray, rotation: np.ndarray) -> np.ndarray:
-    """(P, 3) float64 ``rotation @ p`` for every row, elementwise: a BLAS product can differ in
-    the last bit from run to run, and the same capture must give the same grasps."""
-    p = np.asarray(points, dtype=np.float64)
-    return (p[:, None, :] * np.asarray(rotation, dtype=np.float64)[None]).sum(axis=2)
-
-
 def _turn_onto(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """(3, 3) the shortest rotation taking the direction ``a`` onto ``b`` (neither zero, not
     opposite)."""
@@ -502,7 +496,7 @@ def centre_table(
     if abs(here[k] - mid[k]) <= slack * half[k]:
         return table, 0
     A = _turn_onto(c, np.append(mid, 1.0))  # the camera aimed at the object: x_aimed = A @ x
-    aimed = _rotate(table, A)
+    aimed = rotate_points(table, A)
     slope = aimed[:, :2] / aimed[:, 2:3]
     inside = np.all(np.abs(slope - mid) <= half, axis=1) & (aimed[:, 2] > 0)
     image = table[:, :2].astype(np.float64) / table[:, 2:3]
@@ -512,7 +506,7 @@ def centre_table(
         mid[0] + np.arange(-half[0], half[0] + 0.5 * pitch, pitch),
         mid[1] + np.arange(-half[1], half[1] + 0.5 * pitch, pitch),
     )
-    rays = _rotate(np.stack([uu.ravel(), vv.ravel(), np.ones(uu.size)], axis=1), A.T)
+    rays = rotate_points(np.stack([uu.ravel(), vv.ravel(), np.ones(uu.size)], axis=1), A.T)
     with np.errstate(divide="ignore", invalid="ignore"):
         ray_slope = rays[:, :2] / rays[:, 2:3]
         t = -float(plane[3]) / (rays * n).sum(axis=1)
