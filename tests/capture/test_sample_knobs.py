@@ -114,9 +114,9 @@ def test_distinct_without_candidates_to_choose_from_says_so(script, tmp_path, mo
 
 
 def test_the_diverse_settings_keep_the_default_energy_but_repulsion(script, tmp_path, monkeypatch):
-    """configs/sample/diverse.yaml changes the selection, the repulsion and settling, nothing
-    else of the default guidance (a partial weights section must not reset the other
-    weights)."""
+    """configs/sample/diverse.yaml changes the selection, the repulsion and settling and the
+    solver (10 DPM-Solver++ steps, the last 2 guided), nothing else of the default guidance (a
+    partial weights section must not reset the other weights)."""
     import dataclasses
 
     import s2hgrasp.capture.pipeline as pipeline
@@ -136,12 +136,16 @@ def test_the_diverse_settings_keep_the_default_energy_but_repulsion(script, tmp_
     g = seen["config"].sampling.guidance
     assert g.distinct and g.best_of > 1 and g.select == "critic" and g.weights.repulsion > 0
     default = GuidanceConfig()
-    changed = {"best_of", "select", "distinct", "settle_steps", "weights"}
+    changed = {"best_of", "select", "distinct", "settle_steps", "weights", "last_steps"}
     for f in dataclasses.fields(GuidanceConfig):
         if f.name not in changed:
             assert getattr(g, f.name) == getattr(default, f.name), f.name
     w = dataclasses.replace(g.weights, repulsion=default.weights.repulsion)
     assert w == default.weights
+    # 10 DPM-Solver++ steps, the last 2 guided, in place of the model's 50 DDIM steps
+    sampling = seen["config"].sampling
+    assert (sampling.sampler, sampling.steps, g.last_steps) == ("dpmsolver++", 10, 2)
+    assert sampling.eta is None
 
 
 @pytest.mark.parametrize("flag", ["--eta", "--repulsion"])
