@@ -69,6 +69,7 @@ def generate_grasps(
     point_labels: np.ndarray | None = None,
     table_plane: np.ndarray | None = None,
     view_rotation: np.ndarray | None = None,
+    obstacle_points: np.ndarray | None = None,
 ) -> GraspResult:
     """Sample ``num`` grasps for one scene.
 
@@ -79,6 +80,8 @@ def generate_grasps(
     table_plane: (4,) n·x + d = 0, n up (e.g. the capture's RANSAC plane), or None.
     view_rotation: (3, 3) rotation R: sample in the frame ``R @ x`` (the cloud, its table plane)
     and return the grasps (hands, meshes, regressed plane) in the cloud's frame; None: as given.
+    obstacle_points: (P, 3) points of the other things on the table near the object (e.g. the
+    capture's ``obstacle_cloud``), or None: guidance keeps the hands out of them.
     """
     config = SamplingConfig() if config is None else config
     points = torch.as_tensor(np.asarray(cloud), dtype=torch.float32)
@@ -97,10 +100,22 @@ def generate_grasps(
             raise ValueError("view_rotation must be a (3, 3) rotation matrix")
         if np.array_equal(rot, np.eye(3)):
             rot = None  # exactly as given: no round trip through the rotation's arithmetic
+    obstacles = None
+    if obstacle_points is not None:
+        obstacles = torch.as_tensor(np.asarray(obstacle_points), dtype=torch.float32)
+        if obstacles.ndim != 2 or obstacles.shape[1] != 3:
+            raise ValueError(f"obstacle_points must be (P, 3), got {tuple(obstacles.shape)}")
+        if len(obstacles) == 0:
+            obstacles = None
     if rot is not None:
         # Elementwise, not a BLAS product: the same cloud must give the same bits every run.
         flat = points.double().cpu().numpy()
         points = torch.as_tensor((flat[:, None, :] * rot[None]).sum(axis=2), dtype=torch.float32)
+        if obstacles is not None:
+            flat = obstacles.double().cpu().numpy()
+            obstacles = torch.as_tensor(
+                (flat[:, None, :] * rot[None]).sum(axis=2), dtype=torch.float32
+            )
         if table_plane is not None:
             tp = np.asarray(table_plane, dtype=np.float64)
             table_plane = np.concatenate([rot @ tp[:3], tp[3:]])
@@ -119,6 +134,7 @@ def generate_grasps(
         generator=generator,
         point_labels=labels,
         table_plane=plane,
+        obstacle_points=None if obstacles is None else obstacles[None].to(device),
     )
     H = out.hand[0]  # (K, 61)
     if H.shape != (num, HAND_DIM):

@@ -265,6 +265,7 @@ def sample_grasps(
     generator: torch.Generator | None = None,
     point_labels: torch.Tensor | None = None,
     table_plane: torch.Tensor | None = None,
+    obstacle_points: torch.Tensor | None = None,
 ) -> GraspSamples:
     """K grasps per scene from any :class:`GraspGenerator`, with optional physics guidance.
 
@@ -275,7 +276,9 @@ def sample_grasps(
     points more than ``guidance.object_height`` above the table plane as the object).
     table_plane: (B, 4) n·x + d = 0, n up (e.g. a capture's RANSAC plane), or None (guidance
     fits one to the labelled table points, else takes the model's regressed plane).
-    Runs in eval mode (restored afterwards). Returns ``GraspSamples`` (B, K, 61).
+    obstacle_points: (B, P, 3) points of the other things on the table, camera frame (NaN rows
+    pad a scene with fewer), or None: guidance keeps the hands out of them; the network never
+    sees them. Runs in eval mode (restored afterwards). Returns ``GraspSamples`` (B, K, 61).
     """
     if num_grasps < 1:
         raise ValueError(f"num_grasps must be >= 1, got {num_grasps}")
@@ -288,6 +291,14 @@ def sample_grasps(
     if table_plane is not None and table_plane.shape != (points.shape[0], 4):
         raise ValueError(
             f"table_plane must be ({points.shape[0]}, 4), got {tuple(table_plane.shape)}"
+        )
+    if obstacle_points is not None and (
+        obstacle_points.dim() != 3
+        or obstacle_points.shape[0] != points.shape[0]
+        or obstacle_points.shape[-1] != 3
+    ):
+        raise ValueError(
+            f"obstacle_points must be ({points.shape[0]}, P, 3), got {tuple(obstacle_points.shape)}"
         )
     config.validate()
     was_training = model.training
@@ -304,6 +315,7 @@ def sample_grasps(
                 point_labels=point_labels,
                 extra_object_points=completion,
                 table_plane=table_plane,
+                obstacle_points=obstacle_points,
                 num_grasps=num_grasps,
                 config=config,
                 generator=generator,
@@ -316,6 +328,7 @@ def sample_grasps(
             point_labels=point_labels,
             extra_object_points=None,
             table_plane=table_plane,
+            obstacle_points=obstacle_points,
             num_grasps=num_grasps,
             config=config,
             generator=generator,
@@ -466,10 +479,12 @@ def _draw(
     num_grasps: int,
     config: SamplingConfig,
     generator: torch.Generator | None,
+    obstacle_points: torch.Tensor | None = None,
 ) -> GraspSamples:
     """One network's K draws per scene, guided and refined as ``config.guidance`` says.
     net_points: what the network sees (B, N', 3); scene_points, point_labels,
-    extra_object_points: what the energy's object and table come from."""
+    extra_object_points: what the energy's object and table come from; obstacle_points: what
+    it keeps the hands out of besides."""
     g = config.guidance
     B, K = net_points.shape[0], num_grasps
     diffusion = isinstance(model, DiffusionGraspModel)
@@ -506,6 +521,7 @@ def _draw(
             hand=hand,
             config=g,
             generator=generator,
+            obstacle_points=obstacle_points,
         )
         if not bool(problem.active.any()):
             problem = None

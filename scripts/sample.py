@@ -224,7 +224,7 @@ def _copies_hint(
     else:
         same_model = (
             f"sample with --config {os.path.relpath(DIVERSE_SETTINGS)} (its default settings, "
-            "two to three times the time), or "
+            "one and a half to two and a half times the sampling time), or "
         )
     return (
         f"note: {distinct} distinct of {grasps} grasps: the default model draws one grasp per "
@@ -233,11 +233,16 @@ def _copies_hint(
     )
 
 
-def _object_choice_note(stats, select: str) -> str | None:
+def _object_choice_note(stats, select: str, obstacle_radius: float = 0.3) -> str | None:
     """The line that says which object was grasped when the table held more than one of
-    graspable size (None otherwise)."""
+    graspable size, and what near it the hands were kept out of (None when neither)."""
+    obstacles = getattr(stats, "obstacle_points", 0)
+    kept_out = (
+        f"the hands are kept out of the {obstacles} points of other things within "
+        f"{100 * obstacle_radius:.0f} cm of it (preprocess.obstacle_radius=0 ignores them)"
+    )
     if stats.object_candidates < 2:
-        return None
+        return f"note: {kept_out}" if obstacles else None
     how = {
         "largest": "the largest",
         "centre": "the one nearest the image centre",
@@ -247,6 +252,7 @@ def _object_choice_note(stats, select: str) -> str | None:
         f"note: {stats.object_candidates} objects above the table; grasped {how} "
         f"({stats.object_points} points); preprocess.object_select=largest|centre|nearest "
         f"picks by size, by nearness to the image centre or to the camera"
+        + (f"; {kept_out}" if obstacles else "")
     )
 
 
@@ -357,7 +363,9 @@ def main(argv: list[str] | None = None) -> int:
     hint = _low_camera_hint(view["elevation_deg"], args.checkpoint)
     if hint is not None:
         print(hint)
-    choice = _object_choice_note(s, cfg.preprocess.object_select)
+    choice = _object_choice_note(
+        s, cfg.preprocess.object_select, obstacle_radius=cfg.preprocess.obstacle_radius
+    )
     if choice is not None:
         print(choice)
     g = done.grasps

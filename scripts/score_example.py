@@ -4,6 +4,7 @@
         [--procedural 0] [--real 0] [--cameras example] [--sim] [--true-surface] [--seed 0]
         [--threads 2] [--config sample.yaml] [--depth-noise M] [--flying-pixels P]
         [--camera-roll DEG] [--camera-aim-offset M] [--preprocess-set KEY=VALUE ...]
+        [--clutter GAP] [--clutter-sides left,right,behind] [--save-captures DIR]
         [--cloud-error] [--csv FILE] [key=value ...]
 
 The example capture (``data/examples/duck_on_table.ply``) is pybullet's duck ray-cast by
@@ -41,7 +42,15 @@ changes the capture clean-up (``PreprocessConfig``: ``veil_angle_deg=null smooth
 flatten_table=false`` keeps every point as measured). ``--camera-roll DEG`` turns every camera
 about its optical axis (90: a phone in portrait) and ``--camera-aim-offset M`` aims it M metres
 to the right of the object, level, as a user's camera may be held
-(``level_view=none centre_table=false`` samples such a capture as it comes). ``--cloud-error``
+(``level_view=none centre_table=false`` samples such a capture as it comes). ``--clutter GAP``
+stands a procedural can (6.4 cm across, 15 cm tall) GAP metres from every object on each of
+``--clutter-sides`` (to its left and right and behind it, as the camera sees it), in the
+render only: the object is picked with ``object_select=centre`` (the camera aims at it) unless
+``--preprocess-set`` says otherwise, the cans reach guidance as the capture's obstacles, and
+two more columns score the hands against the cans' true meshes by the same protocol (mean
+penetration depth, cm, and the share of hands more than 5 mm into one).
+``--save-captures DIR`` also writes each rendered capture as ``DIR/CAMERA_SCENE.ply``, to run
+``scripts/sample.py`` on it. ``--cloud-error``
 prints, instead of sampling, how far the model's input object points lie from the true mesh.
 """
 
@@ -54,6 +63,7 @@ import inspect
 import math
 import sys
 import time
+from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
@@ -68,6 +78,8 @@ from s2hgrasp.cli import (
 
 PROCEDURAL = ("box", "can", "mug", "bottle", "apple", "cup", "mouse", "banana")
 PROCEDURAL_SEED = 90_001  # far from the dataset builder's object seeds
+NEIGHBOUR_SEED = 95_001  # the --clutter cans'
+CLUTTER_SIDES = ("left", "right", "behind")  # where --clutter stands them, as the camera sees
 # (file in pybullet_data, longest side in metres) — watertight after merging vertices.
 REAL_MESHES = (
     ("bunny.obj", 0.12),
@@ -154,10 +166,15 @@ def _render(
     faces: np.ndarray,
     camera: str = "example",
     sensor: Sensor = Sensor(),
-) -> tuple[np.ndarray, np.ndarray]:
+    clutter: float | None = None,
+    clutter_sides: tuple[str, ...] = CLUTTER_SIDES,
+) -> tuple[np.ndarray, np.ndarray, SimpleNamespace | None]:
     """A mesh standing on z = 0 seen by one of :data:`CAMERAS` with the example capture's sensor
     model (depth noise, millimetre quantisation), or ``sensor``'s noise and flying pixels:
-    (camera-frame cloud (N, 3), world -> camera extrinsic (4, 4))."""
+    (camera-frame cloud (N, 3), world -> camera extrinsic (4, 4), the neighbours or None).
+    clutter: metres; a neighbour (:func:`_neighbours`) stands this far from the object on each
+    of ``clutter_sides`` ("right", "left", "behind", as the camera sees it), in the render but
+    not in the object (one mesh of them all); the camera aims at the object."""
     from s2hgrasp.capture.example import make_example_capture
     from s2hgrasp.capture.io import depth_to_points
     from s2hgrasp.scenes.cameras import CameraIntrinsics, look_at
@@ -166,13 +183,20 @@ def _render(
 
     p = {k: v.default for k, v in inspect.signature(make_example_capture).parameters.items()}
     d, height, width, rows, hfov = _camera(camera)
-    caster = SceneRaycaster(object_vertices=vertices, object_faces=faces, nthreads=1)
     intr = CameraIntrinsics.from_fov(width=width, height=rows, hfov_deg=hfov)
     phi = math.radians(p["azimuth_deg"])
     target = 0.5 * (vertices.min(axis=0) + vertices.max(axis=0))
     eye = np.array([target[0] + d * math.cos(phi), target[1] + d * math.sin(phi), 0.0])
     eye[2] = height
     right = np.array([-math.sin(phi), math.cos(phi), 0.0])  # seen from eye, to the right
+    neighbour = None
+    if clutter is not None:
+        away = np.array([-math.cos(phi), -math.sin(phi), 0.0])  # seen from eye, behind
+        sides = {"right": right, "left": -right, "behind": away}
+        neighbour = _neighbours(vertices, [sides[x] for x in clutter_sides], gap=clutter)
+        faces = np.concatenate([faces, neighbour.faces + len(vertices)])
+        vertices = np.concatenate([vertices, neighbour.vertices])
+    caster = SceneRaycaster(object_vertices=vertices, object_faces=faces, nthreads=1)
     extrinsic = look_at(eye=eye, target=target + sensor.aim_offset * right)
     if sensor.roll_deg:
         a = math.radians(sensor.roll_deg)
@@ -195,36 +219,66 @@ def _render(
     depth_mm = np.clip(depth_mm, 0, 65535).astype(np.uint16)
     depth_m = (depth_mm.astype(np.float64) * 1e-3).astype(np.float32)
     depth_m[depth_mm == 0] = np.nan
-    return depth_to_points(depth=depth_m, intrinsics=intr), extrinsic
+    return depth_to_points(depth=depth_m, intrinsics=intr), extrinsic, neighbour
+
+
+def _neighbours(vertices: np.ndarray, sides: list[np.ndarray], *, gap: float) -> SimpleNamespace:
+    """The neighbours of ``--clutter``, one mesh: on each side (a horizontal unit vector), a
+    procedural can (6.4 cm across, 15 cm tall, a seed no dataset uses) standing on z = 0,
+    ``gap`` metres beyond the object's farthest point that way, its axis in line with the
+    object's box centre."""
+    from s2hgrasp.objects import make_object
+
+    can = make_object("can", NEIGHBOUR_SEED)
+    v = np.asarray(can.vertices, dtype=np.float64)
+    v = v - np.array([*(0.5 * (v.min(axis=0) + v.max(axis=0)))[:2], v[:, 2].min()])
+    f = np.asarray(can.faces)
+    centre = 0.5 * (vertices.min(axis=0) + vertices.max(axis=0))
+    parts_v, parts_f = [], []
+    for side in sides:
+        reach = float(((vertices[:, :2] - centre[:2]) @ side[:2]).max())  # the object's edge
+        radius = float((v[:, :2] @ side[:2]).max())
+        offset = centre[:2] + (reach + gap + radius) * side[:2]
+        parts_f.append(f + len(parts_v) * len(v))
+        parts_v.append(v + np.array([*offset, 0.0]))
+    return SimpleNamespace(vertices=np.concatenate(parts_v), faces=np.concatenate(parts_f))
 
 
 def _scenes(
-    procedural: int, real: int = 0, camera: str = "example", sensor: Sensor = Sensor()
-) -> list[tuple[str, np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
-    """(name, cloud, mesh vertices (world), faces, extrinsic) of the duck and the objects, seen
-    by ``camera`` (one of :data:`CAMERAS`) through ``sensor`` (the example's by default)."""
+    procedural: int,
+    real: int = 0,
+    camera: str = "example",
+    sensor: Sensor = Sensor(),
+    clutter: float | None = None,
+    clutter_sides: tuple[str, ...] = CLUTTER_SIDES,
+) -> list[tuple]:
+    """(name, cloud, mesh vertices (world), faces, extrinsic, neighbour or None) of the duck and
+    the objects, seen by ``camera`` (one of :data:`CAMERAS`) through ``sensor`` (the example's
+    by default), with ``clutter``'s neighbours round each (:func:`_render`)."""
     from s2hgrasp.capture.example import duck_mesh
     from s2hgrasp.capture.io import read_capture
     from s2hgrasp.objects import make_object
 
     v, f = duck_mesh()
-    cloud, extrinsic = _render(v, f, camera, sensor)
-    if camera == "example" and sensor == Sensor():
+    cloud, extrinsic, near = _render(v, f, camera, sensor, clutter, clutter_sides)
+    if camera == "example" and sensor == Sensor() and clutter is None:
         shipped = read_capture("data/examples/duck_on_table.ply").points
         if shipped.shape != cloud.shape or not np.allclose(shipped, cloud, atol=1e-6):
             raise RuntimeError("the duck example no longer matches its generator")
-    out = [("duck", cloud, v, f, extrinsic)]
+    out = [("duck", cloud, v, f, extrinsic, near)]
     for i in range(procedural):
         obj = make_object(PROCEDURAL[i % len(PROCEDURAL)], PROCEDURAL_SEED + i)
         v = np.asarray(obj.vertices, dtype=np.float64)
         v = v - np.array([0.0, 0.0, v[:, 2].min()])
-        cloud, extrinsic = _render(v, np.asarray(obj.faces), camera, sensor)
-        out.append((obj.object_id, cloud, v, np.asarray(obj.faces), extrinsic))
+        cloud, extrinsic, near = _render(
+            v, np.asarray(obj.faces), camera, sensor, clutter, clutter_sides
+        )
+        out.append((obj.object_id, cloud, v, np.asarray(obj.faces), extrinsic, near))
     for name, size in REAL_MESHES[:real]:
         v, f = _real_mesh(name, size)
-        cloud, extrinsic = _render(v, f, camera, sensor)
+        cloud, extrinsic, near = _render(v, f, camera, sensor, clutter, clutter_sides)
         label = name.rsplit("/", 1)[-1].split(".")[0].split("_")[0][:14]
-        out.append((label, cloud, v, f, extrinsic))
+        out.append((label, cloud, v, f, extrinsic, near))
     return out
 
 
@@ -270,6 +324,25 @@ def _completion_replaced(points: np.ndarray | None):
         guided.guidance_problem = real
 
 
+def _scored(grasps, mesh, metrics, *, faces, plane, tips, extrinsic) -> list:
+    """``s2hgrasp.metrics.score_grasps`` of one scene's grasps against ``mesh`` (world frame,
+    placed by ``extrinsic``), gravity against the table normal as the protocol says."""
+    from s2hgrasp.metrics import score_grasps
+
+    return score_grasps(
+        hand_vertices=grasps.vertices.astype(np.float64),
+        hand_faces=faces,
+        objects=[mesh] * len(grasps.hand),
+        plane=plane,
+        vertex_finger=tips,
+        object_poses=np.stack([extrinsic] * len(grasps.hand)),
+        gravity=None,  # the protocol's 9.8 m/s² against the table normal
+        metrics=metrics,
+        workers=0,
+        progress=False,
+    )
+
+
 # The per-scene columns of the printed table and of --csv, in order after mode, camera, scene.
 COLUMNS = (
     "wall_s",
@@ -287,15 +360,24 @@ COLUMNS = (
 )
 
 
-def _write_csv(path: str, records: list[tuple]) -> None:
-    """(mode, camera, scene, *COLUMNS) rows to ``path``, written whole or not at all."""
+# With --clutter, after COLUMNS: the mean penetration depth of the hands into the neighbour
+# (cm) and the share of hands more than NEIGHBOUR_HIT_CM into it.
+CLUTTER_COLUMNS = ("neighbour_depth_cm", "neighbour_hit_pct")
+NEIGHBOUR_HIT_CM = 0.5
+
+
+def _write_csv(path: str, records: list[tuple], *, clutter: bool = False) -> None:
+    """(mode, camera, scene, *COLUMNS[, *CLUTTER_COLUMNS]) rows to ``path``, written whole or
+    not at all."""
     import csv
 
     from s2hgrasp.io import atomic_path
 
     with atomic_path(path) as tmp, open(tmp, "w", newline="") as fh:
         writer = csv.writer(fh)
-        writer.writerow(("mode", "camera", "scene", *COLUMNS))
+        writer.writerow(
+            ("mode", "camera", "scene", *COLUMNS, *(CLUTTER_COLUMNS if clutter else ()))
+        )
         for mode, camera, name, row in records:
             writer.writerow((mode, camera, name, *(f"{float(x):.6g}" for x in row)))
 
@@ -310,7 +392,7 @@ def _print_cloud_error(scenes: list[tuple]) -> None:
         f"{'>2mm %':>7s} {'>5mm %':>7s}"
     )
     rows: dict[str, list[tuple]] = {}
-    for camera, name, scene, mesh, extrinsic, _plane, _truth in scenes:
+    for camera, name, scene, mesh, extrinsic, _plane, _truth, _near in scenes:
         pts = scene.points[scene.labels == 1].astype(np.float64)
         world = (pts - extrinsic[:3, 3]) @ extrinsic[:3, :3]
         d = MeshQuery(mesh.vertices, mesh.faces, nthreads=1).distance(world)
@@ -405,8 +487,32 @@ def main(argv: list[str] | None = None) -> int:
         action="store_true",
         help="print how far the model's input object points lie from the true mesh, and stop",
     )
+    p.add_argument(
+        "--clutter",
+        type=float,
+        metavar="GAP",
+        help="stand a can GAP metres from every object on each --clutter-sides (neighbours the "
+        "hands must keep out of; the object is picked with object_select=centre unless set)",
+    )
+    p.add_argument(
+        "--clutter-sides",
+        default=",".join(CLUTTER_SIDES),
+        help=f"where --clutter stands its cans, as the camera sees ({','.join(CLUTTER_SIDES)})",
+    )
+    p.add_argument(
+        "--save-captures",
+        metavar="DIR",
+        help="also write every rendered capture as DIR/CAMERA_SCENE.ply (for scripts/sample.py)",
+    )
     p.add_argument("--csv", help="also write every scene's row of the table to this CSV file")
     args = p.parse_args(argv)
+    if args.clutter is not None and not (
+        math.isfinite(args.clutter) and 0.0 <= args.clutter <= 0.3
+    ):
+        fail(f"--clutter must be between 0 and 0.3 m, got {args.clutter}")
+    sides = tuple(x.strip() for x in args.clutter_sides.split(",") if x.strip())
+    if not sides or any(x not in CLUTTER_SIDES for x in sides) or len(set(sides)) < len(sides):
+        fail(f"--clutter-sides: pick distinct sides from {', '.join(CLUTTER_SIDES)}")
     if args.depth_noise is not None and not (
         math.isfinite(args.depth_noise) and args.depth_noise >= 0
     ):
@@ -431,17 +537,21 @@ def main(argv: list[str] | None = None) -> int:
     from s2hgrasp.capture.preprocess import PreprocessConfig
     from s2hgrasp.config import ConfigError, load_config
 
+    settings = tuple(args.preprocess_set)
+    if args.clutter is not None and not any(x.startswith("object_select=") for x in settings):
+        settings = ("object_select=centre", *settings)  # the camera aims at the object
     try:
-        preprocess = load_config(PreprocessConfig, None, tuple(args.preprocess_set))
+        preprocess = load_config(PreprocessConfig, None, settings)
         preprocess.validate()
     except (ConfigError, ValueError) as exc:
         fail(f"--preprocess-set: {exc}")
     if args.csv:
-        from pathlib import Path
-
         if Path(args.csv).is_dir():
             fail(f"--csv {args.csv} is a folder")
         check_writable_dir(Path(args.csv).parent, what="--csv")
+    if args.save_captures:
+        Path(args.save_captures).mkdir(parents=True, exist_ok=True)
+        check_writable_dir(Path(args.save_captures), what="--save-captures")
     if args.checkpoint:
         check_input_file(args.checkpoint, what="checkpoint")
     if args.config:
@@ -453,7 +563,6 @@ def main(argv: list[str] | None = None) -> int:
     from s2hgrasp.data.builder import table_plane_in_camera
     from s2hgrasp.evaluation.run import per_cloud_diversity
     from s2hgrasp.inference import generate_grasps
-    from s2hgrasp.metrics import score_grasps
     from s2hgrasp.pretrained import SHIPPED_CHECKPOINT
     from s2hgrasp.sampling import SamplingConfig
 
@@ -476,7 +585,12 @@ def main(argv: list[str] | None = None) -> int:
             roll_deg=args.camera_roll,
             aim_offset=args.camera_aim_offset,
         )
-        for name, cloud, v, f, extrinsic in _scenes(args.procedural, args.real, camera, sensor):
+        rendered = _scenes(args.procedural, args.real, camera, sensor, args.clutter, sides)
+        for name, cloud, v, f, extrinsic, near in rendered:
+            if args.save_captures:
+                from s2hgrasp.capture.example import write_ply
+
+                write_ply(Path(args.save_captures) / f"{camera}_{name}.ply", cloud)
             scene = prepare_scene(cloud, units="m", config=preprocess)
             mesh = SimpleNamespace(vertices=v, faces=f)
             truth = (
@@ -485,7 +599,7 @@ def main(argv: list[str] | None = None) -> int:
                 else None
             )
             plane = table_plane_in_camera(extrinsic)
-            scenes.append((camera, name, scene, mesh, extrinsic, plane, truth))
+            scenes.append((camera, name, scene, mesh, extrinsic, plane, truth, near))
     if args.cloud_error:
         _print_cloud_error(scenes)
         return 0
@@ -493,6 +607,7 @@ def main(argv: list[str] | None = None) -> int:
         f"{'mode':8s} {'camera':8s} {'scene':14s} {'wall s':>7s} {'depth cm':>8s} {'vol cm3':>8s} "
         f"{'table ok%':>9s} {'contact%':>8s} {'3tips%':>7s} {'dist mm':>8s} {'clear mm':>8s}"
         f" {'disp cm':>7s} {'wrist cm':>8s} {'rot deg':>7s} {'distinct':>8s}"
+        + (f" {'nbr cm':>7s} {'nbr hit%':>8s}" if args.clutter is not None else "")
     )
     metric_names = ("penetration_depth", "penetration_volume", "contact", "table_penetration")
     if args.sim:
@@ -504,7 +619,7 @@ def main(argv: list[str] | None = None) -> int:
             base, guidance=dataclasses.replace(base.guidance, mode=mode.strip())
         )
         rows: dict[str, list[tuple]] = {c: [] for c in cameras}
-        for camera, name, scene, mesh, extrinsic, plane, truth in scenes:
+        for camera, name, scene, mesh, extrinsic, plane, truth, near in scenes:
             t0 = time.perf_counter()
             with _completion_replaced(truth):
                 g = generate_grasps(
@@ -516,20 +631,11 @@ def main(argv: list[str] | None = None) -> int:
                     point_labels=scene.labels,
                     table_plane=scene.table_plane,
                     view_rotation=scene.view_rotation,
+                    obstacle_points=scene.obstacle_cloud,
                 )
             wall = time.perf_counter() - t0
-            m = score_grasps(
-                hand_vertices=g.vertices.astype(np.float64),
-                hand_faces=faces,
-                objects=[mesh] * len(g.hand),
-                plane=plane,
-                vertex_finger=tips,
-                object_poses=np.stack([extrinsic] * len(g.hand)),
-                gravity=None,  # the protocol's 9.8 m/s² against the table normal
-                metrics=metric_names,
-                workers=0,
-                progress=False,
-            )
+            posed = dict(faces=faces, plane=plane, tips=tips, extrinsic=extrinsic)
+            m = _scored(g, mesh, metric_names, **posed)
             from scipy.spatial import cKDTree
 
             div = per_cloud_diversity(hands=np.asarray(g.hand)[None], hand=model.hand)[0]
@@ -550,12 +656,17 @@ def main(argv: list[str] | None = None) -> int:
                 np.rad2deg(div.rotation_spread),
                 div.distinct,
             )
+            if near is not None:  # how far the hands go into the neighbour, the same protocol
+                into = _scored(g, near, ("penetration_depth",), **posed)
+                depth = np.array([x.penetration_depth_cm for x in into])
+                row = (*row, depth.mean(), 100 * np.mean(depth > NEIGHBOUR_HIT_CM))
             rows[camera].append(row)
             records.append((mode.strip(), camera, name, row))
             print(
                 f"{mode:8s} {camera:8s} {name:14s} {row[0]:7.2f} {row[1]:8.3f} {row[2]:8.3f} "
                 f"{row[3]:9.1f} {row[4]:8.1f} {row[5]:7.1f} {row[6]:8.2f} {row[7]:8.2f} "
-                f"{row[8]:7.2f} {row[9]:8.2f} {row[10]:7.1f} {row[11]:8d}",
+                f"{row[8]:7.2f} {row[9]:8.2f} {row[10]:7.1f} {row[11]:8d}"
+                + (f" {row[12]:7.3f} {row[13]:8.1f}" if near is not None else ""),
                 flush=True,
             )
         groups = [(c, rows[c]) for c in cameras]
@@ -568,11 +679,12 @@ def main(argv: list[str] | None = None) -> int:
             print(
                 f"{mode:8s} {camera:8s} {'mean':14s} {r[0]:7.2f} {r[1]:8.3f} {r[2]:8.3f} "
                 f"{r[3]:9.1f} {r[4]:8.1f} {r[5]:7.1f} {r[6]:8.2f} {r[7]:8.2f} {r[8]:7.2f} "
-                f"{r[9]:8.2f} {r[10]:7.1f} {r[11]:8.2f}",
+                f"{r[9]:8.2f} {r[10]:7.1f} {r[11]:8.2f}"
+                + (f" {r[12]:7.3f} {r[13]:8.1f}" if len(r) > len(COLUMNS) else ""),
                 flush=True,
             )
     if args.csv:
-        _write_csv(args.csv, records)
+        _write_csv(args.csv, records, clutter=args.clutter is not None)
         print(f"wrote {args.csv}")
     return 0
 

@@ -414,6 +414,78 @@ def test_a_table_with_several_objects_says_which_one_was_grasped(script):
     assert "2 objects above the table" in note and "the largest (900 points)" in note
     assert "preprocess.object_select=" in note
     assert "nearest the image centre" in script._object_choice_note(two, "centre")
+    crowded = SimpleNamespace(object_candidates=2, object_points=900, obstacle_points=512)
+    note = script._object_choice_note(crowded, "centre", obstacle_radius=0.25)
+    assert "the one nearest the image centre" in note
+    assert "kept out of the 512 points of other things within 25 cm" in note
+    assert "preprocess.obstacle_radius=0" in note
+    alone = SimpleNamespace(object_candidates=1, object_points=900, obstacle_points=40)
+    assert script._object_choice_note(alone, "largest").startswith("note: the hands are kept out")
+
+
+@pytest.mark.skipif(
+    not SHIPPED_CHECKPOINT.is_file(), reason="grasp quality needs the trained checkpoint"
+)
+def test_the_hands_keep_out_of_the_other_things_on_the_table(tmp_path):
+    """The example duck with a can 3 cm from it on the left, the right and behind (rendered as
+    the example is): with the cans as obstacles no hand goes more than 5 mm into one, scored
+    against the cans' true meshes (1-2 mm at most, measured); ignoring them
+    (obstacle_radius 0), some hands go 8-13 mm in."""
+    from s2hgrasp.capture.example import duck_mesh
+    from s2hgrasp.capture.pipeline import load_sampling_model
+    from s2hgrasp.geometry import MeshQuery
+
+    spec = importlib.util.spec_from_file_location(
+        "score_script", REPO / "scripts" / "score_example.py"
+    )
+    score = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = score  # its dataclasses look their module up
+    try:
+        spec.loader.exec_module(score)
+    finally:
+        sys.modules.pop(spec.name)
+    v, f = duck_mesh()
+    cloud, extrinsic, cans = score._render(v, f, "example", clutter=0.03)
+    path = tmp_path / "crowded.ply"
+    trimesh.PointCloud(cloud).export(path)
+    model = load_sampling_model(SHIPPED_CHECKPOINT)
+    n = len(cans.vertices) // 3
+    meshes = [
+        MeshQuery(
+            cans.vertices[k * n : (k + 1) * n],
+            cans.faces[k * len(cans.faces) // 3 : (k + 1) * len(cans.faces) // 3] - k * n,
+            nthreads=1,
+        )
+        for k in range(3)
+    ]
+
+    def depths(radius):
+        pre = PreprocessConfig(object_select="centre", obstacle_radius=radius)
+        done = sample_capture(
+            input_path=path,
+            out_dir=tmp_path / f"r{radius}",
+            model=model,
+            config=SampleConfig(num=8, preprocess=pre),
+        )
+        record = json.loads(done.grasps_json.read_text())
+        deepest = []
+        for mesh_file in sorted((tmp_path / f"r{radius}").glob("grasp_*.obj")):
+            hv = np.asarray(trimesh.load(mesh_file, process=False).vertices, dtype=np.float64)
+            world = (hv - extrinsic[:3, 3]) @ extrinsic[:3, :3]
+            deepest.append(max(-float(m.signed_distance(world).min()) for m in meshes))
+        return np.array(deepest), record["preprocess_counts"]["obstacle_points"]
+
+    kept, count = depths(0.3)
+    ignored, none = depths(0.0)
+    assert count > 500 and none == 0
+    written = np.load(tmp_path / "r0.3" / "cloud.npz")["obstacle_points"]
+    assert written.shape == (min(count, PreprocessConfig().obstacle_points), 3)
+    assert "obstacle points" in (tmp_path / "r0.3" / "viewer.html").read_text()
+    assert "obstacle points" not in (tmp_path / "r0.0" / "viewer.html").read_text()
+    assert len(kept) == len(ignored) == 8
+    assert (ignored > 0.005).sum() >= 2, ignored  # the scene does test something
+    assert kept.max() < 0.005, kept  # no hand more than 5 mm into a can
+    assert kept.clip(min=0).mean() < 0.5 * ignored.clip(min=0).mean()
 
 
 def test_near_copies_of_the_default_model_point_to_the_second_model(script):

@@ -176,13 +176,14 @@ def move_grasps(grasps, T: np.ndarray, *, hand):
 
 
 def move_scene(scene, T: np.ndarray):
-    """A :class:`s2hgrasp.capture.preprocess.PreparedScene` after x -> R x + t (points, object
-    and table clouds, table plane; ``view_rotation`` and the counts stay: they describe the
-    camera)."""
+    """A :class:`s2hgrasp.capture.preprocess.PreparedScene` after x -> R x + t (points, object,
+    table and obstacle clouds, table plane; ``view_rotation`` and the counts stay: they
+    describe the camera)."""
     return dataclasses.replace(
         scene,
         points=move_points(scene.points, T),
         object_cloud=move_points(scene.object_cloud, T),
         table_cloud=move_points(scene.table_cloud, T),
+        obstacle_cloud=move_points(scene.obstacle_cloud, T),
         table_plane=move_plane(scene.table_plane, T),
     )

@@ -10,7 +10,8 @@ writes into ``out_dir``:
   plane and its distance to the object points, plus the table plane, the input, the
   preprocessing counts, the sampling settings and ``per_cloud_diversity``, the spread of the K
   grasps (:func:`per_cloud_block`; null for K = 1); all camera frame (OpenCV), metres / radians;
-- ``cloud.npz``: the model's input cloud (``points``, ``labels``, ``table_plane``);
+- ``cloud.npz``: the model's input cloud (``points``, ``labels``, ``table_plane``) and the
+  points of the other things on the table the hands were kept out of (``obstacle_points``);
 - ``scene.png``: the object points, the table and every hand from two viewpoints side by side,
   grasp k in colour k of ``s2hgrasp.viz.palette`` (``s2hgrasp.viz.grasp_views``);
 - ``viewer.html``: the same scene in a self-contained interactive viewer, the same colours.
@@ -43,7 +44,12 @@ from s2hgrasp.config import check_one_of, config_to_dict
 from s2hgrasp.hand.params import BETAS, GLOBAL_ORIENT, HAND_POSE, TRANSL
 from s2hgrasp.inference import GraspResult, generate_grasps
 from s2hgrasp.sampling import SamplingConfig, generator_refusal
-from s2hgrasp.viz.palette import OBJECT_POINTS_RGB, TABLE_POINTS_RGB, grasp_color
+from s2hgrasp.viz.palette import (
+    OBJECT_POINTS_RGB,
+    OBSTACLE_POINTS_RGB,
+    TABLE_POINTS_RGB,
+    grasp_color,
+)
 
 __all__ = [
     "OBJECT_RGB",
@@ -259,6 +265,7 @@ def _render_png(path: Path, *, scene: PreparedScene, grasps: GraspResult) -> Non
         plane_offset=float(scene.table_plane[3]),
         width=800,
         height=600,
+        obstacle_points=scene.obstacle_cloud,
     )
     save_png(image=image, path=path)
 
@@ -314,6 +321,7 @@ def write_outputs(
         points=scene.points,
         labels=scene.labels,
         table_plane=scene.table_plane.astype(np.float32),
+        obstacle_points=scene.obstacle_cloud,
     )
     record = {
         **header,
@@ -344,6 +352,11 @@ def write_outputs(
         points=[
             ViewerPoints("object points", scene.points[scene.labels == 1], OBJECT_RGB),
             ViewerPoints("table points", scene.points[scene.labels == 0], TABLE_RGB),
+            *(
+                [ViewerPoints("obstacle points", scene.obstacle_cloud, OBSTACLE_POINTS_RGB)]
+                if len(scene.obstacle_cloud)
+                else []
+            ),
         ],
         meshes=[
             ViewerMesh(f"grasp {k}", v, grasps.faces, grasp_color(k))
@@ -458,6 +471,7 @@ def sample_capture(
         point_labels=scene.labels,
         table_plane=scene.table_plane,
         view_rotation=scene.view_rotation,
+        obstacle_points=scene.obstacle_cloud,
     )
     header = {
         "input": {

@@ -29,7 +29,18 @@ clear failure:
    was pointed at) or "nearest" (the one nearest the camera); ``stats.object_candidates``
    counts the clusters of graspable size, so a caller can say when there was a choice. None is
    "no object above the table"; fewer than ``min_object_points`` points is "too few object
-   points" with the count;
+   points" with the count. The clusters of at least ``fragment_min_points`` (100) points that
+   float above the table (lowest point more than ``obstacle_floor`` up) within
+   ``fragment_gap`` (3 cm) of the object are joined to it: pieces of the object that DBSCAN
+   split off across an occlusion gap (the duck's head seen from above, a mug's far rim through
+   its opening). The points of the other clusters of at least
+   ``obstacle_min_points`` points that stand on the table (lowest point within
+   ``obstacle_floor`` of it) and keep ``obstacle_gap`` (1.5 cm) from the object — a
+   neighbouring object, not a piece of the object split off across an occlusion gap, which
+   floats or lies close — within ``obstacle_radius`` of the object's centroid are kept as
+   ``obstacle_cloud``: guidance keeps the hand out of them (``s2hgrasp.guidance``); the model
+   never sees them. A neighbour nearer than ``obstacle_gap``, or one touching the object
+   (DBSCAN then joins the two), is not an obstacle;
    Before clustering, points that hang in the air along the camera's rays between a nearer and a
    farther surface (flying pixels at the object's outline, a "veil" behind its rim) are
    dropped: a point is a veil point when, among its neighbours in the image (nearest in the
@@ -159,6 +170,22 @@ class PreprocessConfig:
     # 85 captures), so such a capture is one of theirs.
     level_min_turn_deg: float = 4.0
     centre_table: bool = True  # step 9: the table window left and right of the object alike
+    # Step 5: the points of every other cluster of at least obstacle_min_points points that
+    # stands on the table (its lowest point within obstacle_floor of it) and keeps
+    # obstacle_gap from the object, within obstacle_radius (m) of the object's centroid, are
+    # obstacles the grasp energy keeps the hand out of (radius 0: none); at most
+    # obstacle_points of them, a seeded random subset.
+    obstacle_radius: float = 0.3
+    obstacle_min_points: int = 30
+    obstacle_floor: float = 0.02
+    obstacle_gap: float = 0.015
+    obstacle_points: int = 1024
+    # Step 5: clusters of at least fragment_min_points points that float above the table
+    # (lowest point above obstacle_floor) within fragment_gap (m) of the object are joined to
+    # it (0: never). Smaller pieces are left out: under a tenth of the model's object points,
+    # they hardly change what it sees.
+    fragment_gap: float = 0.03
+    fragment_min_points: int = 100
     seed: int = 0
 
     def validate(self) -> None:
@@ -183,6 +210,12 @@ class PreprocessConfig:
             raise ValueError(
                 f"level_min_turn_deg must be in [0, 180), got {self.level_min_turn_deg}"
             )
+        for name in ("obstacle_radius", "obstacle_floor", "obstacle_gap", "fragment_gap"):
+            if not getattr(self, name) >= 0.0:
+                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
+        for name in ("obstacle_points", "obstacle_min_points", "fragment_min_points"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
         check_one_of("object_select", self.object_select, OBJECT_SELECT_MODES)
         check_one_of("level_view", self.level_view, LEVEL_VIEW_MODES)
 
@@ -202,6 +235,7 @@ class PreprocessStats:
     table_points_near_object: int
     table_points_filled: int = 0  # of those, points of the fitted plane (step 9)
     object_candidates: int = 1  # clusters of graspable size the object was picked from (step 5)
+    obstacle_points: int = 0  # points of other clusters near the object (step 5), before the cap
 
 
 @dataclasses.dataclass(frozen=True)
@@ -218,6 +252,8 @@ class PreparedScene:
     view_rotation: (3, 3) float64 R of step 9: the model samples in the levelled frame
     ``R @ x`` (``s2hgrasp.inference.generate_grasps(view_rotation=R)``, which turns the grasps
     back).
+    obstacle_cloud: (P, 3) float32, points of the other things on the table near the object
+    (step 5; ``obstacle_radius``), as measured; the grasp energy keeps hands out of them.
     """
 
     points: np.ndarray
@@ -227,6 +263,9 @@ class PreparedScene:
     table_cloud: np.ndarray
     stats: PreprocessStats
     view_rotation: np.ndarray = dataclasses.field(default_factory=lambda: np.eye(3))
+    obstacle_cloud: np.ndarray = dataclasses.field(
+        default_factory=lambda: np.zeros((0, 3), dtype=np.float32)
+    )
 
     def heights(self, points: np.ndarray) -> np.ndarray:
         """(K, 3) points -> (K,) signed distance above the table plane."""
@@ -347,9 +386,12 @@ def fit_table_plane(
     return plane, inliers
 
 
-def _object_cluster(points: np.ndarray, *, config: PreprocessConfig) -> tuple[np.ndarray, int, int]:
+def _object_cluster(
+    points: np.ndarray, *, config: PreprocessConfig
+) -> tuple[np.ndarray, int, int, np.ndarray]:
     """The DBSCAN cluster ``config.object_select`` picks among those of graspable size (step 5):
-    ((M,) indices into ``points``, #clusters, #clusters of graspable size and point count)."""
+    ((M,) indices into ``points``, #clusters, #clusters of graspable size and point count,
+    (P,) DBSCAN labels of ``points`` with the object's and the noise's -1)."""
     import open3d as o3d
 
     cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points.astype(np.float64)))
@@ -363,16 +405,78 @@ def _object_cluster(points: np.ndarray, *, config: PreprocessConfig) -> tuple[np
         if np.ptp(points[members], axis=0).max() <= config.max_object_extent:
             narrow.append(members)
     if not narrow:
-        return np.zeros(0, dtype=np.int64), len(ids), 0
+        return np.zeros(0, dtype=np.int64), len(ids), 0, np.full(len(points), -1)
     candidates = [m for m in narrow if len(m) >= config.min_object_points]
     if config.object_select == "largest" or not candidates:
-        return narrow[0], len(ids), len(candidates)
-    centres = np.stack([points[m].astype(np.float64).mean(axis=0) for m in candidates])
-    if config.object_select == "centre":
-        score = np.hypot(centres[:, 0], centres[:, 1]) / centres[:, 2]  # tangent off the axis
-    else:  # "nearest"
-        score = np.sqrt((centres**2).sum(axis=1))
-    return candidates[int(np.argmin(score))], len(ids), len(candidates)
+        chosen = narrow[0]
+    else:
+        centres = np.stack([points[m].astype(np.float64).mean(axis=0) for m in candidates])
+        if config.object_select == "centre":
+            score = np.hypot(centres[:, 0], centres[:, 1]) / centres[:, 2]  # tangent off the axis
+        else:  # "nearest"
+            score = np.sqrt((centres**2).sum(axis=1))
+        chosen = candidates[int(np.argmin(score))]
+    others = labels.copy()
+    others[chosen] = -1
+    return chosen, len(ids), len(candidates), others
+
+
+def _fragments(
+    points: np.ndarray, labels: np.ndarray, obj: np.ndarray, heights: np.ndarray, *, config
+) -> np.ndarray:
+    """Indices of the points of the clusters ``labels`` marks that have at least
+    ``fragment_min_points`` points and float above the table (lowest point more than
+    ``obstacle_floor`` up) within ``fragment_gap`` of the object's points ``obj``: pieces of
+    the object that DBSCAN split off across an occlusion gap."""
+    from scipy.spatial import cKDTree
+
+    tree = cKDTree(obj.astype(np.float64))
+    pieces = []
+    for k in np.unique(labels[labels >= 0]):
+        members = np.flatnonzero(labels == k)
+        if len(members) < config.fragment_min_points:
+            continue
+        if heights[members].min() <= config.obstacle_floor:
+            continue  # it stands on the table: a thing of its own, or the object's foot
+        gap, _ = tree.query(
+            points[members].astype(np.float64), distance_upper_bound=config.fragment_gap
+        )
+        if np.isfinite(gap).any():
+            pieces.append(members)
+    return np.concatenate(pieces) if pieces else np.zeros(0, dtype=np.int64)
+
+
+def _obstacles(
+    points: np.ndarray, labels: np.ndarray, obj: np.ndarray, heights: np.ndarray, *, config
+) -> np.ndarray:
+    """The obstacles of step 5: of the clusters ``labels`` marks (-1: none), the points of
+    those that stand on the table (lowest point within ``obstacle_floor`` of it), keep
+    ``obstacle_gap`` from the object's points ``obj`` and have at least
+    ``obstacle_min_points`` points, within ``obstacle_radius`` of the object's centroid. A
+    piece of the object itself that DBSCAN split off across an occlusion gap (a mug's handle,
+    the far rim seen through its opening, a head above the body) floats above the table or
+    lies close to the object, and is left out."""
+    from scipy.spatial import cKDTree
+
+    keep = np.zeros(len(points), dtype=bool)
+    if config.obstacle_radius <= 0:
+        return np.flatnonzero(keep)
+    tree = cKDTree(obj.astype(np.float64))
+    for k in np.unique(labels[labels >= 0]):
+        members = np.flatnonzero(labels == k)
+        if len(members) < config.obstacle_min_points:
+            continue  # stray pixels, not a thing
+        if heights[members].min() > config.obstacle_floor:
+            continue
+        gap, _ = tree.query(
+            points[members].astype(np.float64), distance_upper_bound=config.obstacle_gap
+        )
+        if np.isfinite(gap).any():  # some point within obstacle_gap of the object
+            continue
+        keep[members] = True
+    centre = obj.astype(np.float64).mean(axis=0)
+    keep &= np.linalg.norm(points - centre, axis=1) <= config.obstacle_radius
+    return np.flatnonzero(keep)
 
 
 def veil_mask(points: np.ndarray, query: np.ndarray, *, config: PreprocessConfig) -> np.ndarray:
@@ -587,13 +691,18 @@ def prepare_scene(
             f"no object above the table: all {len(above_index)} points above the plane hang "
             f"along the camera's rays (flying pixels; preprocess.veil_angle_deg=null keeps them)"
         )
-    members, n_clusters, n_candidates = _object_cluster(above, config=config)
+    members, n_clusters, n_candidates, other = _object_cluster(above, config=config)
     if len(members) == 0:
         raise InputError(
             f"no object above the table: {len(above)} points above the plane form no cluster "
             f"of graspable size (DBSCAN eps {config.cluster_eps} m, "
             f"min {config.cluster_min_points} points)"
         )
+    above_heights = heights[above_index[~veil]]
+    if config.fragment_gap > 0:
+        pieces = _fragments(above, other, above[members], above_heights, config=config)
+        members = np.concatenate([members, pieces])
+        other[pieces] = -1
     obj = above[members]
     if len(obj) < config.min_object_points:
         raise InputError(
@@ -602,6 +711,8 @@ def prepare_scene(
         )
     centre = obj.mean(axis=0).astype(np.float64)
     foot = centre - (centre @ plane[:3] + plane[3]) * plane[:3]
+    obstacles = above[_obstacles(above, other, obj, above_heights, config=config)]
+    n_obstacles = len(obstacles)
     table = points[inliers]
     table = table[np.linalg.norm(table - foot, axis=1) <= config.table_radius]
     view_rotation = level_view(target=centre, table_plane=plane, mode=config.level_view)
@@ -635,6 +746,10 @@ def prepare_scene(
         [config.object_points, config.table_points],
     )
     order = rng.permutation(len(chosen))
+    if n_obstacles > config.obstacle_points:
+        obstacles = obstacles[
+            np.sort(rng.choice(n_obstacles, config.obstacle_points, replace=False))
+        ]
     stats = PreprocessStats(
         input_points=n_input,
         finite_points=n_finite,
@@ -647,6 +762,7 @@ def prepare_scene(
         object_points=len(obj),
         table_points_near_object=len(table),
         table_points_filled=filled,
+        obstacle_points=n_obstacles,
     )
     return PreparedScene(
         points=chosen[order].astype(np.float32),
@@ -656,4 +772,5 @@ def prepare_scene(
         table_cloud=table.astype(np.float32),
         stats=stats,
         view_rotation=view_rotation,
+        obstacle_cloud=obstacles.astype(np.float32),
     )

@@ -213,6 +213,11 @@ class GuidanceConfig:
                 "guidance weights.fingertips must be >= 0 and fingertip_count in 1..5, got "
                 f"{w.fingertips}, {w.fingertip_count}"
             )
+        if not (w.obstacles >= 0 and 0 <= w.obstacle_margin < w.max_depth):
+            raise ValueError(
+                "guidance weights.obstacles must be >= 0 and obstacle_margin in "
+                f"[0, max_depth = {w.max_depth}) m, got {w.obstacles}, {w.obstacle_margin}"
+            )
         if not 0 <= w.squeeze < w.pull_radius:
             raise ValueError(
                 f"guidance weights.squeeze must be in [0, pull_radius = {w.pull_radius}) m, got "

@@ -49,6 +49,12 @@ Terms (each (B, K): B scenes, K hands per scene; camera-frame metres):
   each wrist away from its neighbours: ∂/∂w_i = −Σ_j k_ij (w_i − w_j) / s_w². Hands of
   different scenes never interact. Exactly coincident hands have a zero gradient (symmetry);
   sampled hands never coincide exactly.
+- ``obstacles`` (with an obstacle surface, weight 1): the other things on the table near the
+  object (a neighbouring object, a wall; ``s2hgrasp.capture.preprocess`` keeps their points)
+  as a second point surface whose normals face the camera: the penetration term's sum of
+  depths behind their seen faces moved ``obstacle_margin`` (5 mm) toward the camera (within
+  ``max_depth``), with no pull, so that the hand does not reach into a neighbour while it
+  grasps the object.
 
 Signed distance here is to a point sample, so its magnitude is accurate to about the sample
 spacing (a few mm for 2048 points on a hand-sized object). Measured against procedural meshes
@@ -202,6 +208,8 @@ class EnergyWeights:
     fingertips: float = 0.0
     fingertip_count: int = 3
     squeeze: float = 0.0
+    obstacles: float = 1.0
+    obstacle_margin: float = 0.005
 
 
 @dataclasses.dataclass(frozen=True)
@@ -217,6 +225,7 @@ class EnergyTerms:
     total: Tensor
     repulsion: Tensor
     fingertips: Tensor | None = None  # zeros when its weight is 0 (then not computed)
+    obstacles: Tensor | None = None  # zeros without obstacles or with weight 0 (not computed)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -366,6 +375,7 @@ def object_surface(
     generator: torch.Generator | None = None,
     grid_padding: float | None = 0.04,
     grid_size: int = 32,
+    grid_candidates: int = 32,
     observed: Tensor | None = None,
     viewpoint: Tensor | None = None,
     max_wall: float | None = None,
@@ -417,6 +427,7 @@ def object_surface(
     :func:`s2hgrasp.geometry.knn.build_point_grid`); farther queries get a point at least as
     far as the nearest. Keep it above ``max_depth`` and ``pull_radius`` (both count only
     vertices closer than that to the object), so the energy terms are unaffected.
+    grid_candidates: points tabulated per cell (more: exact more often in coarse cells).
     """
     _check_cloud("points", points)
     B, M, _ = points.shape
@@ -445,7 +456,9 @@ def object_surface(
         points = points + completion_offset * unseen[..., None] * normals
     grid = None
     if grid_padding is not None:
-        grid = build_point_grid(points, padding=grid_padding, size=grid_size)
+        grid = build_point_grid(
+            points, padding=grid_padding, size=grid_size, candidates=grid_candidates
+        )
     offset = None
     if max_wall is not None:
         offset = sheet_offsets(points, normals, k=k, max_thickness=max_wall)
@@ -632,6 +645,21 @@ def penetration_energy(
     B, K, V = _check_vertices(vertices)
     near = _nearest(vertices.reshape(B, K * V, 3), surface)
     return _penetration(near, max_depth).view(B, K, V).sum(-1)
+
+
+def obstacle_depths(
+    vertices: Tensor, obstacles: ObjectSurface, *, weights: EnergyWeights
+) -> Tensor:
+    """(B, K, V) how far each vertex lies behind the seen face of an obstacle moved
+    ``weights.obstacle_margin`` toward the camera (0 in front of it; a vertex farther than
+    ``weights.max_depth`` from every obstacle point is not inside): the margin keeps hands
+    off what the camera saw of a neighbour by about its points' spacing.
+    vertices: (B, K, V, 3); obstacles: B scenes."""
+    B, K, V = _check_vertices(vertices)
+    near = _nearest(vertices.reshape(B, K * V, 3), obstacles)
+    depth = torch.relu(weights.obstacle_margin - near.height)
+    valid = near.distance.detach() < weights.max_depth
+    return (depth * valid).view(B, K, V)
 
 
 def _pull(distance: Tensor, radius: float) -> Tensor:
@@ -895,6 +923,7 @@ def grasp_energy(
     plane: Tensor,
     weights: EnergyWeights,
     vertex_ids: Tensor | None = None,
+    obstacles: ObjectSurface | None = None,
 ) -> EnergyTerms:
     """Energy of K hands per scene against the scene's object surface and table.
 
@@ -902,6 +931,9 @@ def grasp_energy(
     hand: the hand layer; surface: B scenes; plane: (B, 4) table plane, n up;
     vertex_ids: (V',) long subset of hand vertices to score (None: all; see
     :func:`guidance_vertex_ids`); pulled contact vertices outside the subset are not pulled.
+    obstacles: the other things on the table (B scenes, normals facing the camera), or None:
+    their term is the penetration term's sum of depths, weighted ``weights.obstacles``, with
+    nothing pulled onto them.
     The K hands of a scene interact only through ``repulsion`` (when its weight is not 0).
     Returns :class:`EnergyTerms`, (B, K) each, differentiable in H.
     """
@@ -967,6 +999,12 @@ def grasp_energy(
     if weights.repulsion != 0:  # off: not computed, so the total is bit for bit the same
         repulsion = hand_repulsion(H, hand, weights=weights)
         total = total + weights.repulsion * repulsion
+    obstacle = torch.zeros_like(total)
+    if obstacles is not None and weights.obstacles != 0:  # else the total is bit for bit the same
+        if obstacles.points.shape[0] != B:
+            raise ValueError(f"H has {B} scenes, the obstacles {obstacles.points.shape[0]}")
+        obstacle = obstacle_depths(verts, obstacles, weights=weights).sum(-1)
+        total = total + weights.obstacles * obstacle
     return EnergyTerms(
         penetration=penetration,
         surface_pull=surface_pull,
@@ -976,4 +1014,5 @@ def grasp_energy(
         total=total,
         repulsion=repulsion,
         fingertips=fingertips,
+        obstacles=obstacle,
     )

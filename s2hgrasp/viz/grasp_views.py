@@ -13,7 +13,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from s2hgrasp.viz.palette import OBJECT_POINTS_RGB, TABLE_POINTS_RGB, TABLE_RGB, grasp_color
+from s2hgrasp.viz.palette import (
+    OBJECT_POINTS_RGB,
+    OBSTACLE_POINTS_RGB,
+    TABLE_POINTS_RGB,
+    TABLE_RGB,
+    grasp_color,
+)
 from s2hgrasp.viz.render import RenderMesh, RenderPoints, View, render_meshes
 
 __all__ = ["VIEW_CAPTIONS", "grasp_views_image", "table_patch", "view_directions"]
@@ -74,6 +80,7 @@ def grasp_views_image(
     plane_offset: float | None = None,
     width: int = 800,
     height: int = 600,
+    obstacle_points: np.ndarray | None = None,
 ) -> np.ndarray:
     """Two views of the scene side by side, grasp k in ``grasp_color(k)``, and a legend.
 
@@ -81,7 +88,9 @@ def grasp_views_image(
     hand_vertices: (K, V, 3) posed hands in the same frame; hand_faces: (F, 3) int; up: (3,)
     table normal; toward_sensor: (3,) from the object toward the sensor (for a camera-frame
     scene: minus the object's centroid); plane_offset: d of the table plane up·x + d = 0, for
-    the table square (None: no square, the table points only). Returns a (height, width, 3)
+    the table square (None: no square, the table points only); obstacle_points: (P, 3) the
+    other things on the table, drawn in ``OBSTACLE_POINTS_RGB`` near the object (None: none).
+    Returns a (height, width, 3)
     uint8 image: the two views (``VIEW_CAPTIONS``) each width/2 wide above a legend strip.
     """
     from PIL import Image, ImageDraw
@@ -106,6 +115,11 @@ def grasp_views_image(
     points = [RenderPoints(obj, (*OBJECT_POINTS_RGB, 1.0), 0.002)]
     if len(around):
         points.append(RenderPoints(around, (*TABLE_POINTS_RGB, 1.0), 0.0015))
+    if obstacle_points is not None:
+        others = np.asarray(obstacle_points, dtype=np.float64).reshape(-1, 3)
+        others = others[np.linalg.norm(others - centre, axis=1) <= reach]
+        if len(others):
+            points.append(RenderPoints(others, (*OBSTACLE_POINTS_RGB, 1.0), 0.002))
     panel_w, panel_h = width // 2, height - _LEGEND_PX
     canvas = Image.new("RGB", (width, height), (255, 255, 255))
     draw = ImageDraw.Draw(canvas)

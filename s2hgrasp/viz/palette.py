@@ -9,7 +9,14 @@ both and matches ``grasp_00k.obj``.
 
 from __future__ import annotations
 
-__all__ = ["GRASP_PALETTE", "OBJECT_POINTS_RGB", "TABLE_POINTS_RGB", "TABLE_RGB", "grasp_color"]
+__all__ = [
+    "GRASP_PALETTE",
+    "OBJECT_POINTS_RGB",
+    "OBSTACLE_POINTS_RGB",
+    "TABLE_POINTS_RGB",
+    "TABLE_RGB",
+    "grasp_color",
+]
 
 RGB = tuple[float, float, float]
 
@@ -36,6 +43,7 @@ GRASP_PALETTE: tuple[RGB, ...] = tuple(
 OBJECT_POINTS_RGB: RGB = (0.15, 0.15, 0.18)
 TABLE_POINTS_RGB: RGB = (0.55, 0.55, 0.58)
 TABLE_RGB: RGB = (0.9, 0.9, 0.91)  # the table surface under the points
+OBSTACLE_POINTS_RGB: RGB = (0.68, 0.61, 0.55)  # a warm grey: the other things on the table
 
 
 def grasp_color(k: int) -> RGB:

@@ -194,3 +194,89 @@ def test_object_select_picks_by_size_by_the_image_centre_or_by_the_camera():
     assert (on_box(nearest) > 0.95) == expect_box
     with pytest.raises(ValueError, match="object_select"):
         prepare_scene(scene.points, config=PreprocessConfig(object_select="biggest"))
+
+
+def _camera_points(scene, world: np.ndarray) -> np.ndarray:
+    E = scene.extrinsic
+    return (world @ E[:3, :3].T + E[:3, 3]).astype(np.float32)
+
+
+def _cube(size: float, at: tuple[float, float, float], spacing: float = 0.002) -> np.ndarray:
+    """Points on the five upper faces of an axis-aligned cube of side ``size`` whose bottom
+    centre is ``at`` (world, metres)."""
+    rng = np.random.default_rng(7)
+    n = int(5 * size**2 / spacing**2)
+    pts = rng.uniform(-0.5, 0.5, size=(n, 3)) * size
+    face = rng.integers(0, 5, size=n)
+    for axis in range(2):
+        pts[face == 2 * axis, axis] = -size / 2
+        pts[face == 2 * axis + 1, axis] = size / 2
+    pts[face == 4, 2] = size / 2
+    return pts + [at[0], at[1], at[2] + size / 2]
+
+
+def test_other_things_on_the_table_are_obstacles(scene, prepared):
+    """The synthetic scene's distractor (a 3 cm cube 20 cm from the box) is kept as the
+    obstacle cloud, every point of it above the table band, and nothing of the box."""
+    world = to_world(scene, prepared.obstacle_cloud)
+    assert len(world) > 100
+    assert np.all(np.abs(world[:, :2] - DISTRACTOR_AT) <= 0.015 + 1e-3)
+    all_world = to_world(scene, scene.points)
+    on_small = np.all(np.abs(all_world[:, :2] - DISTRACTOR_AT) <= 0.015 + 1e-6, axis=1)
+    expected = int((on_small & (all_world[:, 2] > 0.008)).sum())
+    assert abs(prepared.stats.obstacle_points - expected) <= 2  # the 8 mm band's edge
+    assert prepared.stats.obstacle_points == len(world)  # under the cap: all of them
+    assert prepared.obstacle_cloud.dtype == np.float32
+
+
+def test_obstacles_are_capped_and_limited_to_a_radius(scene, prepared):
+    few = prepare_scene(scene.points, config=PreprocessConfig(obstacle_points=40))
+    assert len(few.obstacle_cloud) == 40
+    assert few.stats.obstacle_points == prepared.stats.obstacle_points
+    full = {tuple(p) for p in prepared.obstacle_cloud.tolist()}
+    assert all(tuple(p) in full for p in few.obstacle_cloud.tolist())  # a subset
+    # The distractor's points lie 17-23 cm from the box's centroid.
+    near = prepare_scene(scene.points, config=PreprocessConfig(obstacle_radius=0.1))
+    off = prepare_scene(scene.points, config=PreprocessConfig(obstacle_radius=0.0))
+    assert len(near.obstacle_cloud) == 0 and len(off.obstacle_cloud) == 0
+    assert off.stats.obstacle_points == 0
+    # The model's cloud is the same with or without obstacles.
+    assert np.array_equal(off.points, prepared.points)
+    assert np.array_equal(off.labels, prepared.labels)
+
+
+def test_pieces_of_the_object_and_close_neighbours_are_not_obstacles(scene):
+    """A patch floating beside the box (a handle seen across an occlusion gap) and a cube 1 cm
+    from it (nearer than obstacle_gap) are no obstacles, the patch joins the object; a cube
+    5 cm away on the table is an obstacle."""
+    g = np.linspace(-0.015, 0.015, 12)
+    gx, gz = np.meshgrid(g, g)
+    # a vertical 3 × 3 cm patch 2.5 cm off the box's +y face, from 3.5 cm above the table
+    floating = np.stack([gx.ravel(), np.full(gx.size, 0.055), 0.05 + gz.ravel()], axis=1)
+    close = _cube(0.03, (0.0, -0.03 - 0.01 - 0.015, 0.0))  # 1 cm from the box's -y face
+    apart = _cube(0.03, (-0.03 - 0.05 - 0.015, 0.0, 0.0))  # 5 cm from its -x face
+    parts = {"floating": floating, "close": close, "apart": apart}
+    cloud = np.concatenate([scene.points, *(_camera_points(scene, p) for p in parts.values())])
+    p = prepare_scene(cloud)
+    world = to_world(scene, p.obstacle_cloud)
+    tree = {name: cKDTree(pts) for name, pts in parts.items()}
+    hits = {name: int((t.query(world)[0] < 1e-4).sum()) for name, t in tree.items()}
+    assert hits["floating"] == 0 and hits["close"] == 0
+    assert hits["apart"] > 100
+    # Without the gap rule the close cube counts; without the floor rule the patch does.
+    loose = PreprocessConfig(obstacle_gap=0.0, obstacle_floor=1.0, obstacle_points=10**6)
+    loose = prepare_scene(cloud, config=loose)
+    world = to_world(scene, loose.obstacle_cloud)
+    assert all((t.query(world)[0] < 1e-4).sum() > 50 for t in tree.values())
+    with pytest.raises(ValueError, match="obstacle_gap"):
+        PreprocessConfig(obstacle_gap=-0.01).validate()
+    # fragment_gap (3 cm) joins the floating patch to the object, never a cube standing on the
+    # table; 0 joins nothing, 2 cm not the patch 2.5 cm off the box.
+    world = to_world(scene, p.object_cloud)
+    on = {name: int((t.query(world)[0] < 1e-4).sum()) for name, t in tree.items()}
+    assert on["floating"] == len(floating) and on["close"] == 0 and on["apart"] == 0
+    plain = prepare_scene(cloud, config=PreprocessConfig(fragment_gap=0.0))
+    assert p.stats.object_points == plain.stats.object_points + len(floating)
+    near = prepare_scene(cloud, config=PreprocessConfig(fragment_gap=0.02))
+    assert near.stats.object_points == plain.stats.object_points
+    assert not np.any(cKDTree(floating).query(to_world(scene, plain.object_cloud))[0] < 1e-4)

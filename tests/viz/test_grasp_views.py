@@ -14,6 +14,7 @@ from s2hgrasp.viz.grasp_views import grasp_views_image, table_patch, view_direct
 from s2hgrasp.viz.palette import (
     GRASP_PALETTE,
     OBJECT_POINTS_RGB,
+    OBSTACLE_POINTS_RGB,
     TABLE_POINTS_RGB,
     TABLE_RGB,
     grasp_color,
@@ -29,7 +30,7 @@ def test_palette_colours_are_distinct_and_cycle():
     assert len(hexes) == len(GRASP_PALETTE) == 10
     for rgb in GRASP_PALETTE:  # every grasp colour is saturated; the scene's greys are not
         assert colorsys.rgb_to_hsv(*rgb)[1] > 0.4
-    for grey in (OBJECT_POINTS_RGB, TABLE_POINTS_RGB, TABLE_RGB):
+    for grey in (OBJECT_POINTS_RGB, TABLE_POINTS_RGB, TABLE_RGB, OBSTACLE_POINTS_RGB):
         assert colorsys.rgb_to_hsv(*grey)[1] < 0.2
     assert grasp_color(0) == GRASP_PALETTE[0] and grasp_color(13) == GRASP_PALETTE[3]
     with pytest.raises(ValueError):
