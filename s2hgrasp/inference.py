@@ -59,6 +59,13 @@ class GraspResult:
     holding: np.ndarray | None = None
 
 
+def _turned(points: torch.Tensor, rot: np.ndarray) -> torch.Tensor:
+    """(N, 3) points -> R x, float32. Elementwise, not a BLAS product: the same cloud must give
+    the same bits every run."""
+    flat = points.double().cpu().numpy()
+    return torch.as_tensor((flat[:, None, :] * rot[None]).sum(axis=2), dtype=torch.float32)
+
+
 def generate_grasps(
     cloud: np.ndarray | torch.Tensor,
     model: nn.Module,
@@ -108,14 +115,9 @@ def generate_grasps(
         if len(obstacles) == 0:
             obstacles = None
     if rot is not None:
-        # Elementwise, not a BLAS product: the same cloud must give the same bits every run.
-        flat = points.double().cpu().numpy()
-        points = torch.as_tensor((flat[:, None, :] * rot[None]).sum(axis=2), dtype=torch.float32)
+        points = _turned(points, rot)
         if obstacles is not None:
-            flat = obstacles.double().cpu().numpy()
-            obstacles = torch.as_tensor(
-                (flat[:, None, :] * rot[None]).sum(axis=2), dtype=torch.float32
-            )
+            obstacles = _turned(obstacles, rot)
         if table_plane is not None:
             tp = np.asarray(table_plane, dtype=np.float64)
             table_plane = np.concatenate([rot @ tp[:3], tp[3:]])

@@ -233,14 +233,23 @@ def _copies_hint(
     )
 
 
-def _object_choice_note(stats, select: str, obstacle_radius: float = 0.3) -> str | None:
+def _object_choice_note(
+    stats, select: str, obstacle_radius: float = 0.3, guided: bool = True
+) -> str | None:
     """The line that says which object was grasped when the table held more than one of
-    graspable size, and what near it the hands were kept out of (None when neither)."""
+    graspable size, and what near it the hands were kept out of (None when neither).
+    guided: False when guidance was off (then nothing kept the hands out)."""
     obstacles = getattr(stats, "obstacle_points", 0)
-    kept_out = (
-        f"the hands are kept out of the {obstacles} points of other things within "
-        f"{100 * obstacle_radius:.0f} cm of it (preprocess.obstacle_radius=0 ignores them)"
-    )
+    if guided:
+        kept_out = (
+            f"the hands are kept out of the {obstacles} points of other things within "
+            f"{100 * obstacle_radius:.0f} cm of it (preprocess.obstacle_radius=0 ignores them)"
+        )
+    else:
+        kept_out = (
+            f"{obstacles} points of other things lie within {100 * obstacle_radius:.0f} cm of "
+            "it, and only guidance keeps the hands out of them (leave out --guidance none)"
+        )
     if stats.object_candidates < 2:
         return f"note: {kept_out}" if obstacles else None
     how = {
@@ -364,7 +373,10 @@ def main(argv: list[str] | None = None) -> int:
     if hint is not None:
         print(hint)
     choice = _object_choice_note(
-        s, cfg.preprocess.object_select, obstacle_radius=cfg.preprocess.obstacle_radius
+        s,
+        cfg.preprocess.object_select,
+        obstacle_radius=cfg.preprocess.obstacle_radius,
+        guided=cfg.sampling.guidance.mode != "none",
     )
     if choice is not None:
         print(choice)

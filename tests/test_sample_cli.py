@@ -421,6 +421,8 @@ def test_a_table_with_several_objects_says_which_one_was_grasped(script):
     assert "preprocess.obstacle_radius=0" in note
     alone = SimpleNamespace(object_candidates=1, object_points=900, obstacle_points=40)
     assert script._object_choice_note(alone, "largest").startswith("note: the hands are kept out")
+    unguided = script._object_choice_note(alone, "largest", guided=False)
+    assert "kept out" not in unguided and "--guidance none" in unguided
 
 
 @pytest.mark.skipif(
