@@ -29,15 +29,17 @@ clear failure:
    was pointed at) or "nearest" (the one nearest the camera); ``stats.object_candidates``
    counts the clusters of graspable size, so a caller can say when there was a choice. None is
    "no object above the table"; fewer than ``min_object_points`` points is "too few object
-   points" with the count. The clusters of at least ``fragment_min_points`` (100) points that
-   float above the table (lowest point more than ``obstacle_floor`` up) within
-   ``fragment_gap`` (3 cm) of the object are joined to it: pieces of the object that DBSCAN
-   split off across an occlusion gap (the duck's head seen from above, a mug's far rim through
-   its opening). The points of the other clusters of at least
-   ``obstacle_min_points`` points that stand on the table (lowest point within
-   ``obstacle_floor`` of it) and keep ``obstacle_gap`` (1.5 cm) from the object — a
-   neighbouring object, not a piece of the object split off across an occlusion gap, which
-   floats or lies close — within ``obstacle_radius`` of the object's centroid are kept as
+   points" with the count. When nothing else stands on the table near the object (see
+   the obstacles, below), the clusters of at least ``fragment_min_points`` (100) points that float
+   above the table (lowest point more than ``obstacle_floor`` up) within ``fragment_gap``
+   (3 cm) of the object are joined to it: pieces of the object that DBSCAN split off across an
+   occlusion gap (the duck's head seen from above, a mug's far rim through its opening); with
+   neighbours about (another cluster standing on the table within ``NEIGHBOUR_RADIUS``, 30 cm,
+   however near the object), such a piece may be the top of one whose foot the object hides.
+   The points of the other clusters of at least ``obstacle_min_points`` points that stand on
+   the table (lowest point within ``obstacle_floor`` of it) and keep ``obstacle_gap`` (1.5 cm)
+   from the object — a neighbouring object, not a piece of the object split off across an occlusion
+   gap, which floats or lies close — within ``obstacle_radius`` of the object's centroid are kept as
    ``obstacle_cloud``: guidance keeps the hand out of them (``s2hgrasp.guidance``); the model
    never sees them. A neighbour nearer than ``obstacle_gap``, or one touching the object
    (DBSCAN then joins the two), is not an obstacle;
@@ -120,6 +122,9 @@ OBJECT_SELECT_MODES = ("largest", "centre", "nearest")
 # image centre keeps its table as it is.
 TABLE_WINDOW_SLACK = 0.1
 
+# Step 5: a piece floating beside the object is joined to it only when nothing stands on the
+# table within this distance (m) of the object's centroid (whatever obstacle_radius says).
+NEIGHBOUR_RADIUS = 0.3
 LABEL_TABLE = 0
 LABEL_OBJECT = 1
 PLANE_REFITS = 5  # least-squares refits of the RANSAC plane, at most
@@ -447,19 +452,26 @@ def _fragments(
 
 
 def _obstacles(
-    points: np.ndarray, labels: np.ndarray, obj: np.ndarray, heights: np.ndarray, *, config
+    points: np.ndarray,
+    labels: np.ndarray,
+    obj: np.ndarray,
+    heights: np.ndarray,
+    *,
+    config,
+    radius: float,
+    gap: float,
 ) -> np.ndarray:
     """The obstacles of step 5: of the clusters ``labels`` marks (-1: none), the points of
-    those that stand on the table (lowest point within ``obstacle_floor`` of it), keep
-    ``obstacle_gap`` from the object's points ``obj`` and have at least
-    ``obstacle_min_points`` points, within ``obstacle_radius`` of the object's centroid. A
+    those that stand on the table (lowest point within ``obstacle_floor`` of it), keep ``gap``
+    from the object's points ``obj`` and have at least ``obstacle_min_points`` points, within
+    ``radius`` of the object's centroid. A
     piece of the object itself that DBSCAN split off across an occlusion gap (a mug's handle,
     the far rim seen through its opening, a head above the body) floats above the table or
     lies close to the object, and is left out."""
     from scipy.spatial import cKDTree
 
     keep = np.zeros(len(points), dtype=bool)
-    if config.obstacle_radius <= 0:
+    if radius <= 0:
         return np.flatnonzero(keep)
     tree = cKDTree(obj.astype(np.float64))
     for k in np.unique(labels[labels >= 0]):
@@ -468,14 +480,13 @@ def _obstacles(
             continue  # stray pixels, not a thing
         if heights[members].min() > config.obstacle_floor:
             continue
-        gap, _ = tree.query(
-            points[members].astype(np.float64), distance_upper_bound=config.obstacle_gap
-        )
-        if np.isfinite(gap).any():  # some point within obstacle_gap of the object
-            continue
+        if gap > 0:
+            near, _ = tree.query(points[members].astype(np.float64), distance_upper_bound=gap)
+            if np.isfinite(near).any():  # some point within gap of the object
+                continue
         keep[members] = True
     centre = obj.astype(np.float64).mean(axis=0)
-    keep &= np.linalg.norm(points - centre, axis=1) <= config.obstacle_radius
+    keep &= np.linalg.norm(points - centre, axis=1) <= radius
     return np.flatnonzero(keep)
 
 
@@ -699,7 +710,17 @@ def prepare_scene(
             f"min {config.cluster_min_points} points)"
         )
     above_heights = heights[above_index[~veil]]
-    if config.fragment_gap > 0:
+    kept_out = _obstacles(
+        above, other, above[members], above_heights, config=config,
+        radius=config.obstacle_radius, gap=config.obstacle_gap,
+    )  # fmt: skip
+    neighbours = _obstacles(
+        above, other, above[members], above_heights, config=config,
+        radius=NEIGHBOUR_RADIUS, gap=0.0,
+    )  # fmt: skip
+    if config.fragment_gap > 0 and len(neighbours) == 0:
+        # With nothing else standing near it, a piece floating beside the object is part of
+        # it; with neighbours about it may be one of them seen over the object, so not then.
         pieces = _fragments(above, other, above[members], above_heights, config=config)
         members = np.concatenate([members, pieces])
         other[pieces] = -1
@@ -711,7 +732,7 @@ def prepare_scene(
         )
     centre = obj.mean(axis=0).astype(np.float64)
     foot = centre - (centre @ plane[:3] + plane[3]) * plane[:3]
-    obstacles = above[_obstacles(above, other, obj, above_heights, config=config)]
+    obstacles = above[kept_out]
     n_obstacles = len(obstacles)
     table = points[inliers]
     table = table[np.linalg.norm(table - foot, axis=1) <= config.table_radius]

@@ -247,8 +247,7 @@ def test_obstacles_are_capped_and_limited_to_a_radius(scene, prepared):
 
 def test_pieces_of_the_object_and_close_neighbours_are_not_obstacles(scene):
     """A patch floating beside the box (a handle seen across an occlusion gap) and a cube 1 cm
-    from it (nearer than obstacle_gap) are no obstacles, the patch joins the object; a cube
-    5 cm away on the table is an obstacle."""
+    from it (nearer than obstacle_gap) are no obstacles; a cube 5 cm away on the table is."""
     g = np.linspace(-0.015, 0.015, 12)
     gx, gz = np.meshgrid(g, g)
     # a vertical 3 × 3 cm patch 2.5 cm off the box's +y face, from 3.5 cm above the table
@@ -270,13 +269,36 @@ def test_pieces_of_the_object_and_close_neighbours_are_not_obstacles(scene):
     assert all((t.query(world)[0] < 1e-4).sum() > 50 for t in tree.values())
     with pytest.raises(ValueError, match="obstacle_gap"):
         PreprocessConfig(obstacle_gap=-0.01).validate()
-    # fragment_gap (3 cm) joins the floating patch to the object, never a cube standing on the
-    # table; 0 joins nothing, 2 cm not the patch 2.5 cm off the box.
-    world = to_world(scene, p.object_cloud)
-    on = {name: int((t.query(world)[0] < 1e-4).sum()) for name, t in tree.items()}
-    assert on["floating"] == len(floating) and on["close"] == 0 and on["apart"] == 0
+    # With neighbours about (the cubes and the distractor) the patch is not joined to the
+    # object: it may be the top of a neighbour the object hides.
+    assert not np.any(cKDTree(floating).query(to_world(scene, p.object_cloud))[0] < 1e-4)
+
+
+def test_a_piece_floating_beside_a_lone_object_is_joined_to_it():
+    """On a table holding nothing else, fragment_gap (3 cm) joins a patch floating 2.5 cm off
+    the box to the object; 0 joins nothing, 2 cm not that patch; a cube standing 5 cm away
+    (a neighbour, an obstacle or not) stops the joining."""
+    scene = make_scene(distractor=False)
+    g = np.linspace(-0.015, 0.015, 12)
+    gx, gz = np.meshgrid(g, g)
+    floating = np.stack([gx.ravel(), np.full(gx.size, 0.055), 0.05 + gz.ravel()], axis=1)
+    cloud = np.concatenate([scene.points, _camera_points(scene, floating)])
+    piece = cKDTree(floating)
+
+    def joined(prepared):
+        return int((piece.query(to_world(scene, prepared.object_cloud))[0] < 1e-4).sum())
+
+    lone = prepare_scene(cloud)
     plain = prepare_scene(cloud, config=PreprocessConfig(fragment_gap=0.0))
-    assert p.stats.object_points == plain.stats.object_points + len(floating)
     near = prepare_scene(cloud, config=PreprocessConfig(fragment_gap=0.02))
-    assert near.stats.object_points == plain.stats.object_points
-    assert not np.any(cKDTree(floating).query(to_world(scene, plain.object_cloud))[0] < 1e-4)
+    assert joined(lone) == len(floating) and len(lone.obstacle_cloud) == 0
+    assert lone.stats.object_points == plain.stats.object_points + len(floating)
+    assert joined(plain) == 0 and joined(near) == 0
+    few = prepare_scene(cloud, config=PreprocessConfig(fragment_min_points=len(floating) + 1))
+    assert joined(few) == 0
+    apart = _cube(0.03, (-0.03 - 0.05 - 0.015, 0.0, 0.0))
+    with_cube = np.concatenate([cloud, _camera_points(scene, apart)])
+    crowded = prepare_scene(with_cube)
+    assert len(crowded.obstacle_cloud) > 100 and joined(crowded) == 0
+    ignored = prepare_scene(with_cube, config=PreprocessConfig(obstacle_radius=0.0))
+    assert len(ignored.obstacle_cloud) == 0 and joined(ignored) == 0  # still a neighbour
