@@ -426,66 +426,76 @@ def _object_cluster(
     return chosen, len(ids), len(candidates), others
 
 
-def _fragments(
-    points: np.ndarray, labels: np.ndarray, obj: np.ndarray, heights: np.ndarray, *, config
-) -> np.ndarray:
-    """Indices of the points of the clusters ``labels`` marks that have at least
-    ``fragment_min_points`` points and float above the table (lowest point more than
-    ``obstacle_floor`` up) within ``fragment_gap`` of the object's points ``obj``: pieces of
-    the object that DBSCAN split off across an occlusion gap."""
+@dataclasses.dataclass(frozen=True)
+class _Cluster:
+    """One DBSCAN cluster other than the object (step 5): its point indices, its lowest
+    height above the table and the least distance of its points to the object's (m)."""
+
+    members: np.ndarray
+    bottom: float
+    gap: float
+
+
+def _other_clusters(
+    points: np.ndarray, labels: np.ndarray, obj: np.ndarray, heights: np.ndarray
+) -> list[_Cluster]:
+    """The clusters ``labels`` marks (-1: none), measured against the object's points ``obj``
+    once, for the obstacle, neighbour and piece rules (:func:`_standing`, :func:`_fragments`)."""
     from scipy.spatial import cKDTree
 
+    ids = np.unique(labels[labels >= 0])
+    if len(ids) == 0:
+        return []
     tree = cKDTree(obj.astype(np.float64))
-    pieces = []
-    for k in np.unique(labels[labels >= 0]):
+    out = []
+    for k in ids:
         members = np.flatnonzero(labels == k)
-        if len(members) < config.fragment_min_points:
-            continue
-        if heights[members].min() <= config.obstacle_floor:
-            continue  # it stands on the table: a thing of its own, or the object's foot
-        gap, _ = tree.query(
-            points[members].astype(np.float64), distance_upper_bound=config.fragment_gap
-        )
-        if np.isfinite(gap).any():
-            pieces.append(members)
+        gap = float(tree.query(points[members].astype(np.float64))[0].min())
+        out.append(_Cluster(members, float(heights[members].min()), gap))
+    return out
+
+
+def _fragments(clusters: list[_Cluster], *, config) -> np.ndarray:
+    """Indices of the points of the clusters of at least ``fragment_min_points`` points that
+    float above the table (lowest point more than ``obstacle_floor`` up) within
+    ``fragment_gap`` of the object: pieces of the object that DBSCAN split off across an
+    occlusion gap."""
+    pieces = [
+        c.members
+        for c in clusters
+        if len(c.members) >= config.fragment_min_points
+        and c.bottom > config.obstacle_floor  # one standing on the table is a thing of its own
+        and c.gap < config.fragment_gap
+    ]
     return np.concatenate(pieces) if pieces else np.zeros(0, dtype=np.int64)
 
 
-def _obstacles(
+def _standing(
     points: np.ndarray,
-    labels: np.ndarray,
-    obj: np.ndarray,
-    heights: np.ndarray,
+    clusters: list[_Cluster],
+    centre: np.ndarray,
     *,
     config,
     radius: float,
     gap: float,
 ) -> np.ndarray:
-    """The obstacles of step 5: of the clusters ``labels`` marks (-1: none), the points of
-    those that stand on the table (lowest point within ``obstacle_floor`` of it), keep ``gap``
-    from the object's points ``obj`` and have at least ``obstacle_min_points`` points, within
-    ``radius`` of the object's centroid. A
-    piece of the object itself that DBSCAN split off across an occlusion gap (a mug's handle,
-    the far rim seen through its opening, a head above the body) floats above the table or
-    lies close to the object, and is left out."""
-    from scipy.spatial import cKDTree
-
+    """The obstacles of step 5 (and, with ``gap`` 0, the neighbours): the points, within
+    ``radius`` of the object's centroid ``centre``, of the clusters of at least
+    ``obstacle_min_points`` points that stand on the table (lowest point within
+    ``obstacle_floor`` of it) and keep ``gap`` from the object. A piece of the object itself
+    that DBSCAN split off across an occlusion gap (a mug's handle, the far rim seen through its
+    opening, a head above the body) floats above the table or lies close to the object, and
+    is left out."""
     keep = np.zeros(len(points), dtype=bool)
     if radius <= 0:
         return np.flatnonzero(keep)
-    tree = cKDTree(obj.astype(np.float64))
-    for k in np.unique(labels[labels >= 0]):
-        members = np.flatnonzero(labels == k)
-        if len(members) < config.obstacle_min_points:
-            continue  # stray pixels, not a thing
-        if heights[members].min() > config.obstacle_floor:
-            continue
-        if gap > 0:
-            near, _ = tree.query(points[members].astype(np.float64), distance_upper_bound=gap)
-            if np.isfinite(near).any():  # some point within gap of the object
-                continue
-        keep[members] = True
-    centre = obj.astype(np.float64).mean(axis=0)
+    for c in clusters:
+        if (
+            len(c.members) >= config.obstacle_min_points  # else stray pixels, not a thing
+            and c.bottom <= config.obstacle_floor
+            and c.gap >= gap
+        ):
+            keep[c.members] = True
     keep &= np.linalg.norm(points - centre, axis=1) <= radius
     return np.flatnonzero(keep)
 
@@ -709,21 +719,17 @@ def prepare_scene(
             f"of graspable size (DBSCAN eps {config.cluster_eps} m, "
             f"min {config.cluster_min_points} points)"
         )
-    above_heights = heights[above_index[~veil]]
-    kept_out = _obstacles(
-        above, other, above[members], above_heights, config=config,
+    clusters = _other_clusters(above, other, above[members], heights[above_index[~veil]])
+    middle = above[members].astype(np.float64).mean(axis=0)
+    kept_out = _standing(
+        above, clusters, middle, config=config,
         radius=config.obstacle_radius, gap=config.obstacle_gap,
     )  # fmt: skip
-    neighbours = _obstacles(
-        above, other, above[members], above_heights, config=config,
-        radius=NEIGHBOUR_RADIUS, gap=0.0,
-    )  # fmt: skip
+    neighbours = _standing(above, clusters, middle, config=config, radius=NEIGHBOUR_RADIUS, gap=0.0)
     if config.fragment_gap > 0 and len(neighbours) == 0:
         # With nothing else standing near it, a piece floating beside the object is part of
         # it; with neighbours about it may be one of them seen over the object, so not then.
-        pieces = _fragments(above, other, above[members], above_heights, config=config)
-        members = np.concatenate([members, pieces])
-        other[pieces] = -1
+        members = np.concatenate([members, _fragments(clusters, config=config)])
     obj = above[members]
     if len(obj) < config.min_object_points:
         raise InputError(
