@@ -580,6 +580,80 @@ def guidance_rows(*, device: torch.device, repeats: int, num_grasps: int = 16) -
     ]
 
 
+def _ref_grid_rank(grid: knn.PointGrid, query: torch.Tensor) -> torch.Tensor:
+    """The former ranking of ``knn.grid_nearest`` (for comparison only): each query's c
+    candidates stored as (c, 4) rows [x, y, z, |p|²] and ranked by one batched matrix product
+    with [−2q, 1]. grid: a grid whose ``ref_rows`` attribute holds that (B·G³, c, 4) copy."""
+    B, S, _ = query.shape
+    G = grid.size
+    ijk = ((query - grid.lo[:, None]) / grid.cell[:, None, None]).floor().clamp_(0, G - 1).long()
+    flat = (ijk[..., 0] * G + ijk[..., 1]) * G + ijk[..., 2]
+    flat = (flat + torch.arange(B, device=query.device).unsqueeze(1) * G**3).view(-1)
+    cand = grid.ref_rows.index_select(0, flat)  # (B·S, c, 4)
+    qh = torch.cat([-2 * query, torch.ones_like(query[..., :1])], dim=-1).view(B * S, 4, 1)
+    best = torch.bmm(cand, qh).argmin(dim=1)
+    table = grid.candidates.view(B * G**3, -1)
+    return table.index_select(0, flat).gather(1, best.int()).view(B, S).long()
+
+
+def grid_rows(*, device: torch.device, repeats: int, hands: int = 64) -> list:
+    """The guidance energy's nearest-point query (``knn.grid_nearest``) against its former
+    ranking (:func:`_ref_grid_rank`), on the example capture's object points (the energy's
+    default surface subset and grid: ``GuidanceConfig()``, 32 candidates) and as many queries as one
+    refinement step of ``hands`` hands scores (the energy's vertex subset each), alternating;
+    also the share of queries whose answer differs from the brute-force nearest point."""
+    from s2hgrasp.capture.io import read_capture
+    from s2hgrasp.capture.preprocess import PreprocessConfig, prepare_scene
+    from s2hgrasp.guidance.config import GuidanceConfig
+    from s2hgrasp.guidance.guided import energy_vertex_ids
+
+    root = Path(__file__).resolve().parents[1]
+    capture = read_capture(root / "data" / "examples" / "duck_on_table.ply")
+    scene = prepare_scene(capture.points, units="m", config=PreprocessConfig())
+    cfg = GuidanceConfig()
+    obj = torch.as_tensor(scene.points[scene.labels == 1], dtype=torch.float32)
+    gen = torch.Generator().manual_seed(0)
+    pick = torch.randperm(len(obj), generator=gen)[: cfg.surface_points]
+    pts = obj[pick][None].to(device)
+    w = cfg.weights  # the padding and size of the energy's grid (guidance_problem)
+    padding = max(w.max_depth, w.pull_radius) + 0.01
+    grid = knn.build_point_grid(pts, padding=padding, size=cfg.grid_size)
+    rows4 = grid.candidate_points.transpose(1, 2).contiguous()  # (B·G³, c, 4)
+    ref = dataclasses.replace(grid)
+    object.__setattr__(ref, "ref_rows", rows4)
+    n_vertices = len(energy_vertex_ids(load_hand("open"), num_samples=cfg.vertex_samples))
+    S = hands * n_vertices
+    base = pts[0, torch.randint(0, pts.shape[1], (S,), generator=gen)]
+    query = (base + 0.01 * torch.randn(S, 3, generator=gen)).to(device)[None]
+    exact = knn.knn_points(query, pts, 1).idx[..., 0]
+
+    def differ(idx: torch.Tensor) -> float:
+        d = (knn.gather_points(pts, idx) - query).norm(dim=-1)
+        d0 = (knn.gather_points(pts, exact) - query).norm(dim=-1)
+        return float((d > d0 + 1e-6).float().mean())
+
+    funcs = {
+        "former: (c, 4) rows, bmm": lambda: _ref_grid_rank(ref, query),
+        "current: (4, c) rows, 3 addcmul": lambda: knn.grid_nearest(grid, query, pts),
+    }
+    times: dict[str, list[float]] = {k: [] for k in funcs}
+    for _ in range(repeats):
+        for name, fn in funcs.items():
+            times[name].append(_time(fn, device, 1))
+    return [
+        BenchRow(
+            f"grid nearest point, {S} queries ({hands} hands), {name}; "
+            f"{100 * differ(fn()):.2f}% not the nearest",
+            str(device),
+            min(times[name]),
+            S / min(times[name]),
+            "queries/s",
+            None,
+        )
+        for name, fn in funcs.items()
+    ]
+
+
 # -- command line --------------------------------------------------------------------------
 
 
@@ -599,7 +673,8 @@ def main(argv: list[str] | None = None) -> int:
         help="comma list of encoders,train,sample,solvers,guidance (train: optimizer steps of "
         "--train-config before/after; solvers: the denoiser step with the scene memory shared "
         "vs repeated per grasp, and DDIM 50 vs DPM-Solver++ 10 for 16 grasps; guidance: 16 "
-        "grasps of the example capture, unguided / guided / refined / diverse.yaml)",
+        "grasps of the example capture, unguided / guided / refined / diverse.yaml; grid: the "
+        "guidance energy's nearest-point query against its former ranking)",
     )
     ap.add_argument(
         "--train-config",
@@ -626,6 +701,10 @@ def main(argv: list[str] | None = None) -> int:
         for d in devices:
             rows += guidance_rows(device=torch.device(d), repeats=args.repeats)
         parts = tuple(p for p in parts if p != "guidance")
+    if "grid" in parts:
+        for d in devices:
+            rows += grid_rows(device=torch.device(d), repeats=max(args.repeats, 5))
+        parts = tuple(p for p in parts if p != "grid")
     for d in devices if parts else ():
         rows += run_benchmark(
             device=torch.device(d),

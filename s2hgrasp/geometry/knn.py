@@ -410,8 +410,9 @@ class PointGrid:
     lo: (B, 3) float, the grid's lower corner; cell: (B,) float, cell edge length;
     size: G, cells per axis; candidates: (B, G³, c) int32, indices of the c points nearest
     to each cell centre (flat cell index (i G + j) G + k for x, y, z cell indices i, j, k);
-    candidate_points: (B · G³, c, 4) float, those points' coordinates and squared norms,
-    stored contiguously per cell so that a query reads one block.
+    candidate_points: (B · G³, 4, c) float, those points' x, y, z and squared norms, stored
+    contiguously per cell (one row of c per component) so that a query reads one block and
+    ranks its candidates with three fused multiply-adds along contiguous rows.
     """
 
     lo: torch.Tensor
@@ -463,9 +464,8 @@ def build_point_grid(
             table[:, start : start + chunk] = idx.to(torch.int32)
         cand = gather_points(pts, table.long())  # (B, G³, c, 3)
         cand = torch.cat([cand, cand.square().sum(-1, keepdim=True)], dim=-1)
-    return PointGrid(
-        lo=lo, cell=cell, size=size, candidates=table, candidate_points=cand.view(-1, c, 4)
-    )
+        cand = cand.view(-1, c, 4).transpose(1, 2).contiguous()
+    return PointGrid(lo=lo, cell=cell, size=size, candidates=table, candidate_points=cand)
 
 
 def grid_nearest(grid: PointGrid, query: torch.Tensor, points: torch.Tensor) -> torch.Tensor:
@@ -486,9 +486,13 @@ def grid_nearest(grid: PointGrid, query: torch.Tensor, points: torch.Tensor) -> 
         ijk = ((q - grid.lo[:, None]) / grid.cell[:, None, None]).floor().clamp_(0, G - 1).long()
         flat = (ijk[..., 0] * G + ijk[..., 1]) * G + ijk[..., 2]  # (B, S)
         flat = flat + torch.arange(B, device=q.device).unsqueeze(1) * G**3
-        cand = grid.candidate_points.index_select(0, flat.view(-1))  # (B·S, c, 4)
+        flat = flat.view(-1)
+        cand = grid.candidate_points.index_select(0, flat)  # (B·S, 4, c)
         # |p|² − 2 p·q ranks the candidates by distance to q (|q|² is the same for all).
-        qh = torch.cat([-2 * q, torch.ones_like(q[..., :1])], dim=-1).view(B * S, 4, 1)
-        best = torch.bmm(cand, qh).argmin(dim=1)  # (B·S, 1)
-        table = grid.candidates.view(B * G**3, -1)
-        return table.index_select(0, flat.view(-1)).gather(1, best.int()).view(B, S).long()
+        q = q.reshape(B * S, 3)
+        rank = torch.addcmul(cand[:, 3], cand[:, 0], q[:, 0:1], value=-2.0)
+        rank = torch.addcmul(rank, cand[:, 1], q[:, 1:2], value=-2.0)
+        rank = torch.addcmul(rank, cand[:, 2], q[:, 2:3], value=-2.0)
+        best = rank.argmin(dim=1)  # (B·S,)
+        c = grid.candidates.shape[-1]
+        return grid.candidates.view(-1)[flat * c + best].view(B, S).long()

@@ -575,11 +575,12 @@ def close_fingers(
     hand = problem.hand
     dtype = getattr(hand, "dtype", H.dtype)
     limits = hand.joint_limits
-    ids = problem.vertex_ids
+    # Only the digits' vertices are posed and scored: the palm's depth never counts.
     digit = _digit_of_vertex(hand).to(H.device)
-    if ids is not None:
-        ids = ids.to(H.device)
-        digit = digit[ids]
+    ids = problem.vertex_ids
+    ids = torch.arange(len(digit), device=H.device) if ids is None else ids.to(H.device)
+    ids = ids[digit[ids] >= 0]
+    digit = digit[ids]
     profile = torch.zeros(15, dtype=dtype, device=H.device)
     for d, joints in enumerate(_DIGIT_JOINTS):
         shares = _THUMB_PROFILE if d == 4 else _FINGER_PROFILE
