@@ -380,6 +380,27 @@ def main(argv: list[str] | None = None) -> int:
     )
     if choice is not None:
         print(choice)
+    if s.cluster_eps > cfg.preprocess.cluster_eps:
+        print(
+            f"note: a sparse cloud: the object was found at a DBSCAN radius of "
+            f"{100 * s.cluster_eps:.1f} cm, not preprocess.cluster_eps "
+            f"({100 * cfg.preprocess.cluster_eps:.1f} cm); anything nearer to it than that is "
+            "taken as part of it"
+        )
+    lattices = [
+        name
+        for name, count in (
+            ("table", s.table_lattice_points),
+            ("object", s.object_lattice_points),
+        )
+        if count
+    ]
+    if lattices:
+        print(
+            f"note: the cloud's {' and '.join(lattices)} points lie on no depth image's pixel "
+            "lattice (voxel-downsampled, thinned or fused?): sampled again on one, as a camera "
+            "would see them (preprocess.table_lattice=false / object_lattice=false keep them)"
+        )
     g = done.grasps
     if g.guidance_mode != "none" and g.energy_after is not None:
         flagged = int(g.nonfinite.sum()) if g.nonfinite is not None else 0

@@ -3,7 +3,7 @@
     python scripts/score_example.py [--checkpoint CKPT] [--num 16] [--modes none,guided,refined]
         [--procedural 0] [--real 0] [--cameras example] [--sim] [--true-surface] [--seed 0]
         [--threads 2] [--config sample.yaml] [--depth-noise M] [--flying-pixels P]
-        [--camera-roll DEG] [--camera-aim-offset M] [--preprocess-set KEY=VALUE ...]
+        [--camera-roll DEG] [--camera-aim-offset M] [--voxel M] [--preprocess-set KEY=VALUE ...]
         [--clutter GAP] [--clutter-sides left,right,behind] [--save-captures DIR]
         [--cloud-error] [--csv FILE] [key=value ...]
 
@@ -37,7 +37,9 @@ with ``guidance.object_estimate=completion`` it is what guidance sees; raise
 
 The sensor: ``--depth-noise`` sets the renders' depth noise (metres at 1 m, growing as z²; the
 example's 0.0015 by default) and ``--flying-pixels P`` gives each depth-edge pixel that chance
-of a flying pixel (``s2hgrasp.scenes.sensor``), as a real sensor would; ``--preprocess-set``
+of a flying pixel (``s2hgrasp.scenes.sensor``), as a real sensor would; ``--voxel M`` hands on
+each capture voxel-downsampled to M metres (open3d ``voxel_down_sample``: one point per occupied
+cell, their mean), as many robot pipelines do before a cloud reaches us; ``--preprocess-set``
 changes the capture clean-up (``PreprocessConfig``: ``veil_angle_deg=null smooth_neighbours=0
 flatten_table=false`` keeps every point as measured). ``--camera-roll DEG`` turns every camera
 about its optical axis (90: a phone in portrait) and ``--camera-aim-offset M`` aims it M metres
@@ -102,12 +104,14 @@ class Sensor:
     held: turned by ``roll_deg`` about its optical axis (0: image up is world up, as every
     dataset camera; 90: a phone held in portrait) and aimed ``aim_offset`` metres to the right
     of the object's box centre, level (0: at it, as every dataset camera; the object then lies
-    off the image centre)."""
+    off the image centre); ``voxel``: metres, the cloud voxel-downsampled to that cell (0: as
+    measured)."""
 
     depth_noise: float | None = None
     flying_pixels: float = 0.0
     roll_deg: float = 0.0
     aim_offset: float = 0.0
+    voxel: float = 0.0
 
 
 def _real_mesh(name: str, size: float) -> tuple[np.ndarray, np.ndarray]:
@@ -219,7 +223,13 @@ def _render(
     depth_mm = np.clip(depth_mm, 0, 65535).astype(np.uint16)
     depth_m = (depth_mm.astype(np.float64) * 1e-3).astype(np.float32)
     depth_m[depth_mm == 0] = np.nan
-    return depth_to_points(depth=depth_m, intrinsics=intr), extrinsic, neighbour
+    cloud = depth_to_points(depth=depth_m, intrinsics=intr)
+    if sensor.voxel > 0:
+        import open3d as o3d
+
+        pc = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(cloud.astype(np.float64)))
+        cloud = np.asarray(pc.voxel_down_sample(sensor.voxel).points, dtype=np.float32)
+    return cloud, extrinsic, neighbour
 
 
 def _neighbours(vertices: np.ndarray, sides: list[np.ndarray], *, gap: float) -> SimpleNamespace:
@@ -476,6 +486,13 @@ def main(argv: list[str] | None = None) -> int:
         help="aim every camera M metres to the right of the object (default 0)",
     )
     p.add_argument(
+        "--voxel",
+        type=float,
+        default=0.0,
+        metavar="M",
+        help="voxel-downsample every capture to M metres before sampling (default 0: as measured)",
+    )
+    p.add_argument(
         "--preprocess-set",
         action="append",
         default=[],
@@ -517,6 +534,8 @@ def main(argv: list[str] | None = None) -> int:
         math.isfinite(args.depth_noise) and args.depth_noise >= 0
     ):
         fail(f"--depth-noise must be >= 0, got {args.depth_noise}")
+    if not (math.isfinite(args.voxel) and 0.0 <= args.voxel <= 0.05):
+        fail(f"--voxel must be between 0 and 0.05 m, got {args.voxel}")
     if not 0.0 <= args.flying_pixels <= 1.0:
         fail(f"--flying-pixels must be in [0, 1], got {args.flying_pixels}")
     if not math.isfinite(args.camera_roll):
@@ -558,6 +577,7 @@ def main(argv: list[str] | None = None) -> int:
         check_config_file(args.config)
     import torch
 
+    from s2hgrasp.capture.errors import InputError
     from s2hgrasp.capture.pipeline import load_sampling_model
     from s2hgrasp.capture.preprocess import prepare_scene
     from s2hgrasp.data.builder import table_plane_in_camera
@@ -584,6 +604,7 @@ def main(argv: list[str] | None = None) -> int:
             flying_pixels=args.flying_pixels,
             roll_deg=args.camera_roll,
             aim_offset=args.camera_aim_offset,
+            voxel=args.voxel,
         )
         rendered = _scenes(args.procedural, args.real, camera, sensor, args.clutter, sides)
         for name, cloud, v, f, extrinsic, near in rendered:
@@ -591,7 +612,11 @@ def main(argv: list[str] | None = None) -> int:
                 from s2hgrasp.capture.example import write_ply
 
                 write_ply(Path(args.save_captures) / f"{camera}_{name}.ply", cloud)
-            scene = prepare_scene(cloud, units="m", config=preprocess)
+            try:
+                scene = prepare_scene(cloud, units="m", config=preprocess)
+            except InputError as err:  # as sample.py would refuse it: said, and left out
+                print(f"skipped {camera} {name}: {err}", flush=True)
+                continue
             mesh = SimpleNamespace(vertices=v, faces=f)
             truth = (
                 _true_surface(mesh, extrinsic, args.true_surface_points)
@@ -600,6 +625,8 @@ def main(argv: list[str] | None = None) -> int:
             )
             plane = table_plane_in_camera(extrinsic)
             scenes.append((camera, name, scene, mesh, extrinsic, plane, truth, near))
+    if not scenes:
+        fail("every capture was refused by the clean-up (the lines above say why)")
     if args.cloud_error:
         _print_cloud_error(scenes)
         return 0

@@ -22,7 +22,9 @@ clear failure:
    clutter holds only a few per cent), or one passing within ``min_camera_height`` of the
    camera, is "no table found";
 5. the object: points ``object_min_height``..``object_max_height`` above the plane, clustered
-   by DBSCAN (open3d ``cluster_dbscan``, radius ``cluster_eps``); clusters wider than
+   by DBSCAN (open3d ``cluster_dbscan``, radius ``cluster_eps``; where that finds no object of
+   ``min_object_points``, as in a sparse or voxel-downsampled cloud, again at the wider radii
+   of ``CLUSTER_WIDER``, the first that finds one kept); clusters wider than
    ``max_object_extent`` (a wall, a person) are skipped, and of the rest ``object_select``
    picks the object: "largest" (the default), "centre" (the one of at least
    ``min_object_points`` points whose centroid lies nearest the optical axis: what the camera
@@ -55,7 +57,11 @@ clear failure:
    veil (``veil_angle_deg: null`` turns the test off);
 6. the table points kept are the plane's inliers within ``table_radius`` of the object's foot
    (its centroid projected on the plane): 0.6 m, the half-size of the dataset builder's table
-   slab, so the table patch matches what training views could see;
+   slab, so the table patch matches what training views could see. A table that is no depth
+   image's pixel lattice (voxel-downsampled, thinned, fused from several views) is replaced by
+   the fitted plane sampled on one, where the capture saw table (``table_lattice``, function
+   ``lattice_table``): the model reads the table's points, and their density falling off with
+   distance, as in every training view;
 7. sensor noise: the table points are projected onto the fitted plane (the training views'
    table is exactly flat), and each object point onto the plane of least squares through its
    ``smooth_neighbours`` nearest object points (one step of moving-least-squares smoothing;
@@ -109,6 +115,8 @@ __all__ = [
     "check_units",
     "fit_table_plane",
     "centre_table",
+    "lattice_object",
+    "lattice_table",
     "plane_distance",
     "prepare_scene",
     "resample",
@@ -117,6 +125,16 @@ __all__ = [
 ]
 
 OBJECT_SELECT_MODES = ("largest", "centre", "nearest")
+
+# Step 6: a table whose points' nearest-neighbour distances in the image plane spread wider
+# than this (90th over 10th percentile) is no depth image's pixel lattice (1.0 on every render
+# and capture of scripts/score_example.py; 1.19 voxel-downsampled to 3 mm, 1.9 to 5 mm).
+LATTICE_SPREAD = 1.1
+# Step 6: the object's image-plane triangles kept for its lattice have no edge longer than this
+# many times its points' median nearest-neighbour distance in space.
+LATTICE_MAX_EDGE = 3.0
+LATTICE_MAX_RAYS = 200_000  # a lattice's rays at most (its pitch widened to fit)
+LATTICE_MAX_POINTS = 20_000  # an object is triangulated from at most this many of its points
 
 # Step 9: a capture whose object centroid lies within this share of the half-window of its
 # image centre keeps its table as it is.
@@ -128,6 +146,15 @@ NEIGHBOUR_RADIUS = 0.3
 LABEL_TABLE = 0
 LABEL_OBJECT = 1
 PLANE_REFITS = 5  # least-squares refits of the RANSAC plane, at most
+# Step 5: where DBSCAN at cluster_eps finds no object of min_object_points, it runs again at
+# these multiples of cluster_eps, in turn, and the first that finds one is kept: a sparse cloud
+# (a low-resolution sensor, or one voxel-downsampled before it reaches us) holds too few points
+# within 1 cm for a cluster of 10 (a square grid of pitch s has 20 neighbours within about
+# 2.5 s: a cloud voxel-downsampled to 1 cm needs about 2.5 cm). At a wider radius r the
+# pieces joined to the object and the obstacles need (cluster_eps / r)² of their point counts.
+CLUSTER_WIDER = (1.5, 2.0, 3.0)
+# ... and the object min_object_points times the same share, but never fewer than this.
+SPARSE_MIN_OBJECT_POINTS = 50
 RANSAC_CHUNK = 128  # plane hypotheses scored at once
 # A veil candidate with this many other points within this many pixel pitches (at its depth)
 # lies on a surface: a face seen head-on has about 50 there, a flying pixel one or two.
@@ -167,6 +194,8 @@ class PreprocessConfig:
     smooth_neighbours: int = 16  # 0: object points as measured
     smooth_max_shift: float = 0.005
     flatten_table: bool = True
+    table_lattice: bool = True  # step 6: a table that is no pixel lattice is sampled on one
+    object_lattice: bool = True  # step 6: an object that is no pixel lattice is sampled on one
     object_select: str = "largest"  # "largest" | "centre" | "nearest" (step 5)
     level_view: str = "aim"  # "aim" | "roll" | "none" (step 9)
     # A levelled view turned less than this (degrees) from the capture's is not applied: a
@@ -241,6 +270,9 @@ class PreprocessStats:
     table_points_filled: int = 0  # of those, points of the fitted plane (step 9)
     object_candidates: int = 1  # clusters of graspable size the object was picked from (step 5)
     obstacle_points: int = 0  # points of other clusters near the object (step 5), before the cap
+    cluster_eps: float = 0.01  # the DBSCAN radius the object was found at (step 5), metres
+    table_lattice_points: int = 0  # the table sampled on a pixel lattice (step 6), 0: as seen
+    object_lattice_points: int = 0  # the object sampled on a pixel lattice (step 6), 0: as seen
 
 
 @dataclasses.dataclass(frozen=True)
@@ -391,18 +423,62 @@ def fit_table_plane(
     return plane, inliers
 
 
+def _segment(
+    above: np.ndarray, heights: np.ndarray, *, config: PreprocessConfig, eps: float
+) -> tuple[np.ndarray, int, int, np.ndarray] | str:
+    """Step 5 at one DBSCAN radius ``eps`` on the above-table points (``heights`` above the
+    plane): (object indices into ``above``, with the joined pieces; #clusters; #clusters of
+    graspable size; obstacle indices), or why there is no object (a message)."""
+    if eps > config.cluster_eps:
+        # A cloud sparse enough for a wider radius holds fewer points per piece, by about the
+        # square of the radii's ratio: the object, its pieces and the obstacles are counted at
+        # that density.
+        density = (config.cluster_eps / eps) ** 2
+        config = dataclasses.replace(
+            config,
+            fragment_min_points=max(1, round(config.fragment_min_points * density)),
+            obstacle_min_points=max(1, round(config.obstacle_min_points * density)),
+            min_object_points=max(
+                min(config.min_object_points, SPARSE_MIN_OBJECT_POINTS),
+                round(config.min_object_points * density),
+            ),
+        )
+    members, n_clusters, n_candidates, other = _object_cluster(above, config=config, eps=eps)
+    if len(members) == 0:
+        return (
+            f"no object above the table: {len(above)} points above the plane form no cluster "
+            f"of graspable size (DBSCAN eps {eps:.3g} m, min {config.cluster_min_points} points)"
+        )
+    clusters = _other_clusters(above, other, above[members], heights)
+    middle = above[members].astype(np.float64).mean(axis=0)
+    kept_out = _standing(
+        above, clusters, middle, config=config,
+        radius=config.obstacle_radius, gap=config.obstacle_gap,
+    )  # fmt: skip
+    neighbours = _standing(above, clusters, middle, config=config, radius=NEIGHBOUR_RADIUS, gap=0.0)
+    if config.fragment_gap > 0 and len(neighbours) == 0:
+        # With nothing else standing near it, a piece floating beside the object is part of
+        # it; with neighbours about it may be one of them seen over the object, so not then.
+        members = np.concatenate([members, _fragments(clusters, config=config)])
+    if len(members) < config.min_object_points:
+        return (
+            f"too few object points: the object above the table has {len(members)} points, "
+            f"need at least {config.min_object_points}"
+        )
+    return members, n_clusters, n_candidates, kept_out
+
+
 def _object_cluster(
-    points: np.ndarray, *, config: PreprocessConfig
+    points: np.ndarray, *, config: PreprocessConfig, eps: float
 ) -> tuple[np.ndarray, int, int, np.ndarray]:
     """The DBSCAN cluster ``config.object_select`` picks among those of graspable size (step 5):
     ((M,) indices into ``points``, #clusters, #clusters of graspable size and point count,
-    (P,) DBSCAN labels of ``points`` with the object's and the noise's -1)."""
+    (P,) DBSCAN labels of ``points`` with the object's and the noise's -1). eps: the DBSCAN
+    radius (metres)."""
     import open3d as o3d
 
     cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points.astype(np.float64)))
-    labels = np.asarray(
-        cloud.cluster_dbscan(eps=config.cluster_eps, min_points=config.cluster_min_points)
-    )
+    labels = np.asarray(cloud.cluster_dbscan(eps=eps, min_points=config.cluster_min_points))
     ids, counts = np.unique(labels[labels >= 0], return_counts=True)
     narrow = []  # clusters no wider than an object, largest first
     for k in np.argsort(-counts, kind="stable"):
@@ -574,6 +650,105 @@ def _turn_onto(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.eye(3) + vx + vx @ vx / (1.0 + cos)
 
 
+def lattice_table(table: np.ndarray, *, plane: np.ndarray, seed: int = 0) -> tuple[np.ndarray, int]:
+    """The table as a depth camera at the capture's place would sample it (step 6): ((T', 3)
+    points, T' — or 0 when the table is returned as it is).
+
+    A depth image's points lie on its pixels' rays, a lattice in the image plane (x / z,
+    y / z): every point's nearest neighbour there is one pixel pitch away, and on the table the
+    points thin out with distance as every training view's do. A cloud voxel-downsampled,
+    randomly thinned or fused from several views has no such lattice (its table points lie
+    about evenly on the table), and the model, which reads the table's points, places its
+    hands worse on it. When the 90th percentile of the table points' nearest-neighbour
+    distances in the image plane exceeds ``LATTICE_SPREAD`` times the 10th (a depth image: 1.0),
+    the table is replaced by the fitted plane's points on the rays of a lattice of half the
+    median of those distances, kept where a table point lies within that median in the image
+    plane (the part of the table the capture saw: not under the object, nor in its shadow)."""
+    from scipy.spatial import cKDTree
+
+    t = np.asarray(table, dtype=np.float64)
+    image = t[:, :2] / t[:, 2:3]
+    spacing = _lattice_spacing(image, seed)
+    if spacing is None:
+        return table, 0
+    rays = _lattice_rays(image.min(axis=0), image.max(axis=0), 0.5 * spacing)
+    near = np.isfinite(cKDTree(image).query(rays[:, :2], distance_upper_bound=spacing)[0])
+    rays = rays[near]
+    n = np.asarray(plane[:3], dtype=np.float64)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        depth = -float(plane[3]) / (rays @ n)
+    rays, depth = rays[depth > 0], depth[depth > 0]
+    return (rays * depth[:, None]).astype(np.asarray(table).dtype), len(rays)
+
+
+def _lattice_spacing(image: np.ndarray, seed: int) -> float | None:
+    """The median nearest-neighbour distance of these image-plane points, or None when they lie
+    on a pixel lattice (the 90th percentile of those distances within ``LATTICE_SPREAD`` times
+    the 10th; measured on at most 4096 seeded points)."""
+    from scipy.spatial import cKDTree
+
+    probe = np.random.default_rng(seed).choice(
+        len(image), size=min(len(image), 4096), replace=False
+    )
+    d = cKDTree(image).query(image[probe], k=2)[0][:, 1]
+    low, high = np.percentile(d, [10, 90])
+    return None if high <= LATTICE_SPREAD * low else float(np.median(d))
+
+
+def _lattice_rays(lo: np.ndarray, hi: np.ndarray, pitch: float) -> np.ndarray:
+    """(R, 3) rays (u, v, 1) of an image-plane lattice of ``pitch`` over the box lo..hi, the
+    pitch widened where needed to keep R within ``LATTICE_MAX_RAYS``."""
+    pitch = max(pitch, float(np.sqrt(np.prod(hi - lo) / LATTICE_MAX_RAYS)))
+    uu, vv = np.meshgrid(
+        np.arange(lo[0], hi[0] + 0.5 * pitch, pitch), np.arange(lo[1], hi[1] + 0.5 * pitch, pitch)
+    )
+    return np.stack([uu.ravel(), vv.ravel(), np.ones(uu.size)], axis=1)
+
+
+def lattice_object(points: np.ndarray, *, seed: int = 0) -> tuple[np.ndarray, int]:
+    """The object's points as a depth camera at the capture's place would sample its surface
+    (step 6): ((M', 3) points, M' — or 0 when they are returned as they are, a pixel lattice
+    already, see :func:`lattice_table`).
+
+    The points are triangulated in the image plane (Delaunay on x / z, y / z), which for one
+    view is a surface; triangles with an edge longer than ``LATTICE_MAX_EDGE`` times the
+    points' median nearest-neighbour distance in space (across the outline, a hole or a depth
+    jump) are dropped, and the rays of a lattice of half the points' median image-plane spacing
+    that fall in a kept triangle get the depth of its plane (1 / z is linear across the image
+    of a plane). A voxel-downsampled object then has a camera's density: more points on the
+    faces turned to the camera, fewer on those seen at a slant."""
+    from scipy.spatial import Delaunay, cKDTree
+
+    p = np.asarray(points, dtype=np.float64)
+    if len(p) < 4:
+        return points, 0
+    image = p[:, :2] / p[:, 2:3]
+    spacing = _lattice_spacing(image, seed)
+    if spacing is None:
+        return points, 0
+    if len(p) > LATTICE_MAX_POINTS:  # a dense cloud: a seeded subset describes its surface
+        keep = np.random.default_rng(seed).choice(len(p), size=LATTICE_MAX_POINTS, replace=False)
+        p, image = p[keep], image[keep]
+        spacing = _lattice_spacing(image, seed) or spacing
+    tri = Delaunay(image)
+    corners = p[tri.simplices]  # (T, 3, 3)
+    edges = np.linalg.norm(corners - np.roll(corners, 1, axis=1), axis=2).max(axis=1)
+    reach = float(np.median(cKDTree(p).query(p, k=2)[0][:, 1]))
+    good = edges <= LATTICE_MAX_EDGE * reach
+    rays = _lattice_rays(image.min(axis=0), image.max(axis=0), 0.5 * spacing)
+    which = tri.find_simplex(rays[:, :2])
+    inside = which >= 0
+    inside[inside] = good[which[inside]]
+    rays, which = rays[inside], which[inside]
+    if len(rays) < len(p):  # a cloud the triangulation cannot cover: keep it as it is
+        return points, 0
+    T = tri.transform[which]  # barycentric coordinates of each ray in its triangle
+    b = np.einsum("rij,rj->ri", T[:, :2], rays[:, :2] - T[:, 2])
+    bary = np.concatenate([b, 1.0 - b.sum(axis=1, keepdims=True)], axis=1)
+    inverse_depth = (bary * (1.0 / p[tri.simplices[which], 2])).sum(axis=1)
+    return (rays / inverse_depth[:, None]).astype(np.asarray(points).dtype), len(rays)
+
+
 def centre_table(
     table: np.ndarray,
     *,
@@ -712,36 +887,33 @@ def prepare_scene(
             f"no object above the table: all {len(above_index)} points above the plane hang "
             f"along the camera's rays (flying pixels; preprocess.veil_angle_deg=null keeps them)"
         )
-    members, n_clusters, n_candidates, other = _object_cluster(above, config=config)
-    if len(members) == 0:
+    radii = [config.cluster_eps, *(f * config.cluster_eps for f in CLUSTER_WIDER)]
+    failures = []
+    for eps in radii:
+        found = _segment(above, heights[above_index[~veil]], config=config, eps=eps)
+        if isinstance(found, str):
+            failures.append(found)
+            continue
+        members, n_clusters, n_candidates, kept_out = found
+        break
+    else:  # why at the capture's own radius, then why at the widest
         raise InputError(
-            f"no object above the table: {len(above)} points above the plane form no cluster "
-            f"of graspable size (DBSCAN eps {config.cluster_eps} m, "
-            f"min {config.cluster_min_points} points)"
+            f"{failures[0]}; as a sparse cloud, at DBSCAN eps up to {radii[-1]:.3g} m: "
+            f"{failures[-1]}"
         )
-    clusters = _other_clusters(above, other, above[members], heights[above_index[~veil]])
-    middle = above[members].astype(np.float64).mean(axis=0)
-    kept_out = _standing(
-        above, clusters, middle, config=config,
-        radius=config.obstacle_radius, gap=config.obstacle_gap,
-    )  # fmt: skip
-    neighbours = _standing(above, clusters, middle, config=config, radius=NEIGHBOUR_RADIUS, gap=0.0)
-    if config.fragment_gap > 0 and len(neighbours) == 0:
-        # With nothing else standing near it, a piece floating beside the object is part of
-        # it; with neighbours about it may be one of them seen over the object, so not then.
-        members = np.concatenate([members, _fragments(clusters, config=config)])
     obj = above[members]
-    if len(obj) < config.min_object_points:
-        raise InputError(
-            f"too few object points: the object above the table has {len(obj)} points, "
-            f"need at least {config.min_object_points}"
-        )
     centre = obj.mean(axis=0).astype(np.float64)
     foot = centre - (centre @ plane[:3] + plane[3]) * plane[:3]
     obstacles = above[kept_out]
     n_obstacles = len(obstacles)
     table = points[inliers]
     table = table[np.linalg.norm(table - foot, axis=1) <= config.table_radius]
+    lattice = 0
+    if config.table_lattice and len(table) >= config.min_table_points:
+        table, lattice = lattice_table(table, plane=plane, seed=config.seed)
+    object_lattice = 0
+    if config.object_lattice:
+        obj, object_lattice = lattice_object(obj, seed=config.seed)
     view_rotation = level_view(target=centre, table_plane=plane, mode=config.level_view)
     if rotation_angle_deg(view_rotation) < config.level_min_turn_deg:
         view_rotation = np.eye(3)  # a training camera's view already
@@ -790,6 +962,9 @@ def prepare_scene(
         table_points_near_object=len(table),
         table_points_filled=filled,
         obstacle_points=n_obstacles,
+        cluster_eps=eps,
+        table_lattice_points=lattice,
+        object_lattice_points=object_lattice,
     )
     return PreparedScene(
         points=chosen[order].astype(np.float32),

@@ -76,3 +76,15 @@ def make_scene(
 def to_world(scene: SyntheticScene, points: np.ndarray) -> np.ndarray:
     E = scene.extrinsic
     return (np.asarray(points, dtype=np.float64) - E[:3, 3]) @ E[:3, :3]
+
+
+def prepare_as_seen(points: np.ndarray, *, config=None, **kwargs):
+    """``prepare_scene`` with the lattice steps off (``table_lattice``, ``object_lattice``):
+    these synthetic clouds are sampled evenly on the surfaces, not on a depth image's pixels,
+    so the clean-up would re-sample them on a lattice; the tests of the other steps read the
+    points as made (the lattice steps have tests of their own)."""
+    from s2hgrasp.capture import PreprocessConfig, prepare_scene
+
+    config = PreprocessConfig() if config is None else config
+    config = dataclasses.replace(config, table_lattice=False, object_lattice=False)
+    return prepare_scene(points, config=config, **kwargs)

@@ -4,9 +4,10 @@ cluster, the cleaning steps, the resampling rule, and every refusal with its mes
 import numpy as np
 import pytest
 from capture_scenes import BOX, DISTRACTOR_AT, make_scene, to_world
+from capture_scenes import prepare_as_seen as prepare_scene
 from scipy.spatial import cKDTree
 
-from s2hgrasp.capture import InputError, PreprocessConfig, prepare_scene
+from s2hgrasp.capture import InputError, PreprocessConfig
 from s2hgrasp.capture.preprocess import resample
 
 
@@ -302,3 +303,38 @@ def test_a_piece_floating_beside_a_lone_object_is_joined_to_it():
     assert len(crowded.obstacle_cloud) > 100 and joined(crowded) == 0
     ignored = prepare_scene(with_cube, config=PreprocessConfig(obstacle_radius=0.0))
     assert len(ignored.obstacle_cloud) == 0 and joined(ignored) == 0  # still a neighbour
+
+
+def test_a_sparse_capture_still_gives_its_object():
+    import open3d as o3d
+
+    sparse = make_scene(spacing=0.016)  # the box's points about 8 mm apart
+    cfg = PreprocessConfig()
+    p = prepare_scene(sparse.points, config=cfg)
+    assert p.stats.cluster_eps > cfg.cluster_eps  # found at a wider radius
+    assert prepare_scene(make_scene().points, config=cfg).stats.cluster_eps == cfg.cluster_eps
+    obj_world = to_world(sparse, p.object_cloud)
+    # On the box up to the smoothing's shift (its planes round the corners), none on the
+    # distractor 20 cm away.
+    assert np.all(np.abs(obj_world[:, :2]) <= BOX[:2] / 2 + cfg.smooth_max_shift)
+    world = to_world(sparse, sparse.points)
+    on_box = np.all(np.abs(world[:, :2]) <= BOX[:2] / 2 + 1e-6, axis=1)
+    expected = int((on_box & (world[:, 2] > 0.008) & (world[:, 2] < 0.4)).sum())
+    # All but a few lone points DBSCAN leaves as noise (random points leave gaps).
+    assert expected >= cfg.min_object_points
+    assert 0.95 * expected <= len(obj_world) <= expected + 2
+    # At the fixed 1 cm radius the box falls apart into clusters too small to be the object.
+    box = sparse.points[on_box & (world[:, 2] > 0.008)].astype(np.float64)
+    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(box))
+    labels = np.asarray(cloud.cluster_dbscan(eps=0.01, min_points=cfg.cluster_min_points))
+    sizes = np.bincount(labels[labels >= 0]) if (labels >= 0).any() else np.zeros(1, int)
+    assert sizes.max() < cfg.min_object_points
+
+
+def test_a_cloud_too_sparse_at_every_radius_is_refused_in_one_line():
+    sparse = make_scene(spacing=0.05, distractor=False)  # the box's points 2.5 cm apart
+    with pytest.raises(
+        InputError, match=r"as a sparse cloud, at DBSCAN eps up to 0\.03 m: "
+    ) as err:
+        prepare_scene(sparse.points)
+    assert "\n" not in str(err.value)

@@ -7,8 +7,9 @@ import numpy as np
 import pytest
 import torch
 from capture_scenes import make_scene
+from capture_scenes import prepare_as_seen as prepare_scene
 
-from s2hgrasp.capture import PreprocessConfig, prepare_scene
+from s2hgrasp.capture import PreprocessConfig
 from s2hgrasp.guidance.config import GuidanceConfig
 from s2hgrasp.hand import load_hand
 from s2hgrasp.inference import generate_grasps
