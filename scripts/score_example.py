@@ -51,6 +51,8 @@ render only: the object is picked with ``object_select=centre`` (the camera aims
 ``--preprocess-set`` says otherwise, the cans reach guidance as the capture's obstacles, and
 two more columns score the hands against the cans' true meshes by the same protocol (mean
 penetration depth, cm, and the share of hands more than 5 mm into one).
+A capture the clean-up refuses (as ``scripts/sample.py`` would, with the same one-line reason)
+is left out of the table with that reason printed.
 ``--save-captures DIR`` also writes each rendered capture as ``DIR/CAMERA_SCENE.ply``, to run
 ``scripts/sample.py`` on it. ``--cloud-error``
 prints, instead of sampling, how far the model's input object points lie from the true mesh.

@@ -684,13 +684,17 @@ def lattice_table(table: np.ndarray, *, plane: np.ndarray, seed: int = 0) -> tup
 def _lattice_spacing(image: np.ndarray, seed: int) -> float | None:
     """The median nearest-neighbour distance of these image-plane points, or None when they lie
     on a pixel lattice (the 90th percentile of those distances within ``LATTICE_SPREAD`` times
-    the 10th; measured on at most 4096 seeded points)."""
+    the 10th; measured on at most 4096 seeded points, repeated points left out) or are too few
+    to say."""
     from scipy.spatial import cKDTree
 
     probe = np.random.default_rng(seed).choice(
         len(image), size=min(len(image), 4096), replace=False
     )
     d = cKDTree(image).query(image[probe], k=2)[0][:, 1]
+    d = d[d > 0]  # a point given twice is no finer lattice
+    if len(d) < 2:
+        return None
     low, high = np.percentile(d, [10, 90])
     return None if high <= LATTICE_SPREAD * low else float(np.median(d))
 

@@ -108,3 +108,14 @@ def test_a_voxel_downsampled_capture_reaches_the_model_as_a_lattice(voxel):
     # The object where the full capture has it: centroids within a few millimetres.
     gap = np.linalg.norm(s.object_cloud.mean(axis=0) - full.object_cloud.mean(axis=0))
     assert gap < 0.004
+
+
+def test_repeated_points_are_no_finer_lattice():
+    rays = _pixel_rays(0.004)
+    table = rays * (-PLANE[3] / (rays @ N))[:, None]
+    table = table[table[:, 2] > 0].astype(np.float32)
+    twice = np.concatenate([table, table])  # every pixel given twice: still the same lattice
+    out, count = lattice_table(twice, plane=PLANE)
+    assert count == 0 and out is twice
+    out, count = lattice_object(np.repeat(table[:500], 3, axis=0))
+    assert count == 0
