@@ -459,7 +459,14 @@ def _segment(
     if config.fragment_gap > 0 and len(neighbours) == 0:
         # With nothing else standing near it, a piece floating beside the object is part of
         # it; with neighbours about it may be one of them seen over the object, so not then.
-        members = np.concatenate([members, _fragments(clusters, config=config)])
+        pieces = _fragments(clusters, config=config)
+        members = np.concatenate([members, *(c.members for c in pieces)])
+        # A piece joined to the object is no other object to choose from.
+        n_candidates -= sum(
+            len(c.members) >= config.min_object_points
+            and np.ptp(above[c.members], axis=0).max() <= config.max_object_extent
+            for c in pieces
+        )
     if len(members) < config.min_object_points:
         return (
             f"too few object points: the object above the table has {len(members)} points, "
@@ -531,19 +538,17 @@ def _other_clusters(
     return out
 
 
-def _fragments(clusters: list[_Cluster], *, config) -> np.ndarray:
-    """Indices of the points of the clusters of at least ``fragment_min_points`` points that
-    float above the table (lowest point more than ``obstacle_floor`` up) within
-    ``fragment_gap`` of the object: pieces of the object that DBSCAN split off across an
-    occlusion gap."""
-    pieces = [
-        c.members
+def _fragments(clusters: list[_Cluster], *, config) -> list[_Cluster]:
+    """The clusters of at least ``fragment_min_points`` points that float above the table
+    (lowest point more than ``obstacle_floor`` up) within ``fragment_gap`` of the object:
+    pieces of the object that DBSCAN split off across an occlusion gap."""
+    return [
+        c
         for c in clusters
         if len(c.members) >= config.fragment_min_points
         and c.bottom > config.obstacle_floor  # one standing on the table is a thing of its own
         and c.gap < config.fragment_gap
     ]
-    return np.concatenate(pieces) if pieces else np.zeros(0, dtype=np.int64)
 
 
 def _standing(

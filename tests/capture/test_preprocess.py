@@ -294,6 +294,8 @@ def test_a_piece_floating_beside_a_lone_object_is_joined_to_it():
     near = prepare_scene(cloud, config=PreprocessConfig(fragment_gap=0.02))
     assert joined(lone) == len(floating) and len(lone.obstacle_cloud) == 0
     assert lone.stats.object_points == plain.stats.object_points + len(floating)
+    # Joined, the piece is no second object to choose from; left apart, it is one.
+    assert lone.stats.object_candidates == 1 and plain.stats.object_candidates == 2
     assert joined(plain) == 0 and joined(near) == 0
     few = prepare_scene(cloud, config=PreprocessConfig(fragment_min_points=len(floating) + 1))
     assert joined(few) == 0
