@@ -10,6 +10,9 @@ bend towards −y), R rotates about the wrist at the origin, T translates.
 from __future__ import annotations
 
 import dataclasses
+import importlib.util
+import sys
+from pathlib import Path
 
 import pytest
 import torch
@@ -80,3 +83,14 @@ def small_batch() -> dict[str, torch.Tensor]:
         num_categories=5,
         generator=torch.Generator().manual_seed(1),
     )
+
+
+@pytest.fixture(scope="session")
+def bench_model():
+    """``scripts/bench_model.py`` loaded as a module (its reference code and row builders)."""
+    script = Path(__file__).resolve().parents[2] / "scripts" / "bench_model.py"
+    spec = importlib.util.spec_from_file_location("bench_model_script", script)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # for its dataclasses
+    spec.loader.exec_module(module)
+    return module

@@ -4,33 +4,20 @@ its former ranking: both must answer the same queries with points at the same di
 from __future__ import annotations
 
 import dataclasses
-import importlib.util
-import sys
-from pathlib import Path
 
 import torch
 
 from s2hgrasp.geometry import knn
 
-_SCRIPT = Path(__file__).resolve().parents[2] / "scripts" / "bench_model.py"
 
-
-def _bench():
-    spec = importlib.util.spec_from_file_location("bench_model_grid", _SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module  # for its dataclasses
-    spec.loader.exec_module(module)
-    return module
-
-
-def test_former_and_current_ranking_pick_equally_near_points():
+def test_former_and_current_ranking_pick_equally_near_points(bench_model):
     gen = torch.Generator().manual_seed(3)
     pts = torch.rand(2, 500, 3, generator=gen) * 0.1
     query = pts[:, :300] + 0.01 * torch.randn(2, 300, 3, generator=gen)
     grid = knn.build_point_grid(pts, padding=0.03, size=8, candidates=16)
     ref = dataclasses.replace(grid)
     object.__setattr__(ref, "ref_rows", grid.candidate_points.transpose(1, 2).contiguous())
-    former = _bench()._ref_grid_rank(ref, query)
+    former = bench_model._ref_grid_rank(ref, query)
     current = knn.grid_nearest(grid, query, pts)
     d_former = (knn.gather_points(pts, former) - query).norm(dim=-1)
     d_current = (knn.gather_points(pts, current) - query).norm(dim=-1)
@@ -44,8 +31,8 @@ def test_former_and_current_ranking_pick_equally_near_points():
     torch.testing.assert_close(d_current, d_all.norm(dim=-1).amin(-1), rtol=0, atol=1e-6)
 
 
-def test_grid_rows_report_both_rankings():
-    rows = _bench().grid_rows(device=torch.device("cpu"), repeats=1, hands=2)
+def test_grid_rows_report_both_rankings(bench_model):
+    rows = bench_model.grid_rows(device=torch.device("cpu"), repeats=1, hands=2)
     assert [("former" in r.name, "current" in r.name) for r in rows] == [
         (True, False),
         (False, True),

@@ -3,27 +3,13 @@ searches (``reference_search``), "after" under the current ones with the EMA upd
 
 from __future__ import annotations
 
-import importlib.util
-import sys
-from pathlib import Path
-
 import torch
 
 from s2hgrasp.geometry import knn
 
-_SCRIPT = Path(__file__).resolve().parents[2] / "scripts" / "bench_model.py"
 
-
-def _bench():
-    spec = importlib.util.spec_from_file_location("bench_model_script", _SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module  # for its dataclasses
-    spec.loader.exec_module(module)
-    return module
-
-
-def test_training_rows_run_both_paths(monkeypatch, stand_in_hand, make_small_config):
-    training_rows = _bench().training_rows
+def test_training_rows_run_both_paths(monkeypatch, stand_in_hand, make_small_config, bench_model):
+    training_rows = bench_model.training_rows
     calls = {"former": 0, "current": 0}
     former, current = knn._former_fps, knn.farthest_point_sample
 
