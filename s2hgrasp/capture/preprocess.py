@@ -133,6 +133,12 @@ LATTICE_SPREAD = 1.1
 # Step 6: the object's image-plane triangles kept for its lattice have no edge longer than this
 # many times its points' median nearest-neighbour distance in space.
 LATTICE_MAX_EDGE = 3.0
+# ... unless more than this share of its points lie this far behind the nearest one in their
+# image cell, of the points' median image spacing (at most 1.0 % of a single view's on the 17
+# scenes of scripts/score_example.py voxel-downsampled to 5, 8 and 10 mm, a cup's inside the
+# most; 4.4 % of the duck seen from two opposite sides and fused).
+LATTICE_HIDDEN_SHARE = 0.025
+LATTICE_HIDDEN_DEPTH = 0.02
 LATTICE_MAX_RAYS = 200_000  # a lattice's rays at most (its pitch widened to fit)
 LATTICE_MAX_POINTS = 20_000  # an object is triangulated from at most this many of its points
 
@@ -714,6 +720,18 @@ def _lattice_rays(lo: np.ndarray, hi: np.ndarray, pitch: float) -> np.ndarray:
     return np.stack([uu.ravel(), vv.ravel(), np.ones(uu.size)], axis=1)
 
 
+def _hidden_share(p: np.ndarray, image: np.ndarray, *, cell: float) -> float:
+    """The share of these points that lie more than ``LATTICE_HIDDEN_DEPTH`` behind the
+    nearest point of their image-plane cell (of side ``cell``): what one camera could not
+    have seen."""
+    ij = np.floor(image / cell).astype(np.int64)
+    _, key = np.unique(ij, axis=0, return_inverse=True)
+    key = key.ravel()
+    nearest = np.full(int(key.max()) + 1, np.inf)
+    np.minimum.at(nearest, key, p[:, 2])
+    return float(np.mean(p[:, 2] > nearest[key] + LATTICE_HIDDEN_DEPTH))
+
+
 def lattice_object(points: np.ndarray, *, seed: int = 0) -> tuple[np.ndarray, int]:
     """The object's points as a depth camera at the capture's place would sample its surface
     (step 6): ((M', 3) points, M' — or 0 when they are returned as they are, a pixel lattice
@@ -725,7 +743,10 @@ def lattice_object(points: np.ndarray, *, seed: int = 0) -> tuple[np.ndarray, in
     jump) are dropped, and the rays of a lattice of half the points' median image-plane spacing
     that fall in a kept triangle get the depth of its plane (1 / z is linear across the image
     of a plane). A voxel-downsampled object then has a camera's density: more points on the
-    faces turned to the camera, fewer on those seen at a slant."""
+    faces turned to the camera, fewer on those seen at a slant. A cloud that shows surfaces one
+    camera could not see (more than ``LATTICE_HIDDEN_SHARE`` of its points over
+    ``LATTICE_HIDDEN_DEPTH`` behind the nearest point of their image cell, a square of that
+    spacing: fused from several views) is returned as it is."""
     from scipy.spatial import Delaunay, cKDTree
 
     p = np.asarray(points, dtype=np.float64)
@@ -735,6 +756,8 @@ def lattice_object(points: np.ndarray, *, seed: int = 0) -> tuple[np.ndarray, in
     spacing = _lattice_spacing(image, seed)
     if spacing is None:
         return points, 0
+    if _hidden_share(p, image, cell=spacing) > LATTICE_HIDDEN_SHARE:
+        return points, 0  # surfaces hidden from the camera: a cloud fused from several views
     if len(p) > LATTICE_MAX_POINTS:  # a dense cloud: a seeded subset describes its surface
         keep = np.random.default_rng(seed).choice(len(p), size=LATTICE_MAX_POINTS, replace=False)
         p, image = p[keep], image[keep]

@@ -119,3 +119,17 @@ def test_repeated_points_are_no_finer_lattice():
     assert count == 0 and out is twice
     out, count = lattice_object(np.repeat(table[:500], 3, axis=0))
     assert count == 0
+
+
+def test_a_cloud_fused_from_two_sides_keeps_its_points():
+    # A sphere seen from the camera and from behind (the far cap, 10 cm deeper, behind the
+    # near one): no one camera sees both, so the object is left as given.
+    rng = np.random.default_rng(1)
+    centre, radius = np.array([0.0, 0.0, 0.6]), 0.05
+    d = rng.normal(size=(6000, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    near = (centre + radius * d[d[:, 2] < -0.3]).astype(np.float32)
+    both = (centre + radius * d[np.abs(d[:, 2]) > 0.3]).astype(np.float32)
+    assert lattice_object(near)[1] > 0
+    out, count = lattice_object(both)
+    assert count == 0 and out is both
