@@ -580,16 +580,16 @@ def guidance_rows(*, device: torch.device, repeats: int, num_grasps: int = 16) -
     ]
 
 
-def _ref_grid_rank(grid: knn.PointGrid, query: torch.Tensor) -> torch.Tensor:
+def _ref_grid_rank(grid: knn.PointGrid, rows: torch.Tensor, query: torch.Tensor) -> torch.Tensor:
     """The former ranking of ``knn.grid_nearest`` (for comparison only): each query's c
     candidates stored as (c, 4) rows [x, y, z, |p|²] and ranked by one batched matrix product
-    with [−2q, 1]. grid: a grid whose ``ref_rows`` attribute holds that (B·G³, c, 4) copy."""
+    with [−2q, 1]. rows: (B·G³, c, 4), ``grid.candidate_points`` in that former layout."""
     B, S, _ = query.shape
     G = grid.size
     ijk = ((query - grid.lo[:, None]) / grid.cell[:, None, None]).floor().clamp_(0, G - 1).long()
     flat = (ijk[..., 0] * G + ijk[..., 1]) * G + ijk[..., 2]
     flat = (flat + torch.arange(B, device=query.device).unsqueeze(1) * G**3).view(-1)
-    cand = grid.ref_rows.index_select(0, flat)  # (B·S, c, 4)
+    cand = rows.index_select(0, flat)  # (B·S, c, 4)
     qh = torch.cat([-2 * query, torch.ones_like(query[..., :1])], dim=-1).view(B * S, 4, 1)
     best = torch.bmm(cand, qh).argmin(dim=1)
     table = grid.candidates.view(B * G**3, -1)
@@ -619,8 +619,6 @@ def grid_rows(*, device: torch.device, repeats: int, hands: int = 64) -> list:
     padding = max(w.max_depth, w.pull_radius) + 0.01
     grid = knn.build_point_grid(pts, padding=padding, size=cfg.grid_size)
     rows4 = grid.candidate_points.transpose(1, 2).contiguous()  # (B·G³, c, 4)
-    ref = dataclasses.replace(grid)
-    object.__setattr__(ref, "ref_rows", rows4)
     n_vertices = len(energy_vertex_ids(load_hand("open"), num_samples=cfg.vertex_samples))
     S = hands * n_vertices
     base = pts[0, torch.randint(0, pts.shape[1], (S,), generator=gen)]
@@ -633,7 +631,7 @@ def grid_rows(*, device: torch.device, repeats: int, hands: int = 64) -> list:
         return float((d > d0 + 1e-6).float().mean())
 
     funcs = {
-        "former: (c, 4) rows, bmm": lambda: _ref_grid_rank(ref, query),
+        "former: (c, 4) rows, bmm": lambda: _ref_grid_rank(grid, rows4, query),
         "current: (4, c) rows, 3 addcmul": lambda: knn.grid_nearest(grid, query, pts),
     }
     times: dict[str, list[float]] = {k: [] for k in funcs}

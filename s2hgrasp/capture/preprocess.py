@@ -469,8 +469,7 @@ def _segment(
         members = np.concatenate([members, *(c.members for c in pieces)])
         # A piece joined to the object is no other object to choose from.
         n_candidates -= sum(
-            len(c.members) >= config.min_object_points
-            and np.ptp(above[c.members], axis=0).max() <= config.max_object_extent
+            len(c.members) >= config.min_object_points and _narrow(above, c.members, config=config)
             for c in pieces
         )
     if len(members) < config.min_object_points:
@@ -479,6 +478,12 @@ def _segment(
             f"need at least {config.min_object_points}"
         )
     return members, n_clusters, n_candidates, kept_out
+
+
+def _narrow(points: np.ndarray, members: np.ndarray, *, config: PreprocessConfig) -> bool:
+    """Whether the cluster ``points[members]`` is no wider than an object
+    (``max_object_extent``; a wall or a person is)."""
+    return bool(np.ptp(points[members], axis=0).max() <= config.max_object_extent)
 
 
 def _object_cluster(
@@ -496,7 +501,7 @@ def _object_cluster(
     narrow = []  # clusters no wider than an object, largest first
     for k in np.argsort(-counts, kind="stable"):
         members = np.flatnonzero(labels == ids[k])
-        if np.ptp(points[members], axis=0).max() <= config.max_object_extent:
+        if _narrow(points, members, config=config):
             narrow.append(members)
     if not narrow:
         return np.zeros(0, dtype=np.int64), len(ids), 0, np.full(len(points), -1)
@@ -600,9 +605,7 @@ def veil_mask(points: np.ndarray, query: np.ndarray, *, config: PreprocessConfig
     p = np.asarray(points, dtype=np.float64)
     image = p[:, :2] / p[:, 2:3]  # the pinhole image plane at unit focal length
     tree = cKDTree(image)
-    rng = np.random.default_rng(config.seed)
-    probe = rng.choice(len(p), size=min(len(p), 4096), replace=False)
-    pitch = float(np.median(tree.query(image[probe], k=2)[0][:, 1]))
+    pitch = float(np.median(image_spacings(image, seed=config.seed, tree=tree)))
     dist, idx = tree.query(image[query], k=config.veil_neighbours + 1)
     dist, idx = dist[:, 1:], idx[:, 1:]  # drop the point itself
     found = np.isfinite(dist) & (dist <= config.veil_neighbour_radius * max(pitch, 1e-12))
@@ -692,17 +695,25 @@ def lattice_table(table: np.ndarray, *, plane: np.ndarray, seed: int = 0) -> tup
     return (rays * depth[:, None]).astype(np.asarray(table).dtype), len(rays)
 
 
-def _lattice_spacing(image: np.ndarray, seed: int) -> float | None:
-    """The median nearest-neighbour distance of these image-plane points, or None when they lie
-    on a pixel lattice (the 90th percentile of those distances within ``LATTICE_SPREAD`` times
-    the 10th; measured on at most 4096 seeded points, repeated points left out) or are too few
-    to say."""
+def image_spacings(image: np.ndarray, *, seed: int, tree=None) -> np.ndarray:
+    """(≤ 4096,) image-plane distances from a seeded subset of these (P, 2) image points (x / z,
+    y / z) to their nearest other point: a depth image's pixel pitch, everywhere the same on a
+    pixel lattice. tree: a ``cKDTree`` of ``image`` already built, or None."""
     from scipy.spatial import cKDTree
 
     probe = np.random.default_rng(seed).choice(
         len(image), size=min(len(image), 4096), replace=False
     )
-    d = cKDTree(image).query(image[probe], k=2)[0][:, 1]
+    tree = cKDTree(image) if tree is None else tree
+    return tree.query(image[probe], k=2)[0][:, 1]
+
+
+def _lattice_spacing(image: np.ndarray, seed: int) -> float | None:
+    """The median nearest-neighbour distance of these image-plane points, or None when they lie
+    on a pixel lattice (the 90th percentile of those distances within ``LATTICE_SPREAD`` times
+    the 10th; measured on at most 4096 seeded points, repeated points left out) or are too few
+    to say."""
+    d = image_spacings(image, seed=seed)
     d = d[d > 0]  # a point given twice is no finer lattice
     if len(d) < 2:
         return None
@@ -811,7 +822,6 @@ def centre_table(
     middle, across, is returned as it is.
     The arithmetic is elementwise, so the same capture gives the same points, bit for bit.
     """
-    from scipy.spatial import cKDTree
 
     table = np.asarray(table)
     c = np.asarray(centre, dtype=np.float64)
@@ -832,8 +842,7 @@ def centre_table(
     slope = aimed[:, :2] / aimed[:, 2:3]
     inside = np.all(np.abs(slope - mid) <= half, axis=1) & (aimed[:, 2] > 0)
     image = table[:, :2].astype(np.float64) / table[:, 2:3]
-    probe = np.random.default_rng(0).choice(len(image), size=min(len(image), 4096), replace=False)
-    pitch = max(float(np.median(cKDTree(image).query(image[probe], k=2)[0][:, 1])), 1e-4)
+    pitch = max(float(np.median(image_spacings(image, seed=0))), 1e-4)
     uu, vv = np.meshgrid(
         mid[0] + np.arange(-half[0], half[0] + 0.5 * pitch, pitch),
         mid[1] + np.arange(-half[1], half[1] + 0.5 * pitch, pitch),

@@ -3,8 +3,6 @@ its former ranking: both must answer the same queries with points at the same di
 
 from __future__ import annotations
 
-import dataclasses
-
 import torch
 
 from s2hgrasp.geometry import knn
@@ -15,9 +13,8 @@ def test_former_and_current_ranking_pick_equally_near_points(bench_model):
     pts = torch.rand(2, 500, 3, generator=gen) * 0.1
     query = pts[:, :300] + 0.01 * torch.randn(2, 300, 3, generator=gen)
     grid = knn.build_point_grid(pts, padding=0.03, size=8, candidates=16)
-    ref = dataclasses.replace(grid)
-    object.__setattr__(ref, "ref_rows", grid.candidate_points.transpose(1, 2).contiguous())
-    former = bench_model._ref_grid_rank(ref, query)
+    rows = grid.candidate_points.transpose(1, 2).contiguous()  # the former (c, 4) layout
+    former = bench_model._ref_grid_rank(grid, rows, query)
     current = knn.grid_nearest(grid, query, pts)
     d_former = (knn.gather_points(pts, former) - query).norm(dim=-1)
     d_current = (knn.gather_points(pts, current) - query).norm(dim=-1)
